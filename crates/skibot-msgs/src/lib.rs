@@ -135,6 +135,9 @@ pub struct Perception {
     pub count: usize,
     /// The gates seen, nearest first.
     pub gates: [GateObservation; 4],
+    /// The tracked target, the nearest gate seen; when it is lost, bearing 0, the maximal
+    /// distance and confidence 0 (the paper's fig. 16).
+    pub target: GateObservation,
 }
 
 impl Perception {

@@ -144,6 +144,16 @@ impl GeometricPerception {
         // nearest first
         let n = out.count;
         out.gates[..n].sort_by(|a, b| a.distance.total_cmp(&b.distance));
+        out.target = match n {
+            0 => GateObservation {
+                t,
+                bearing: 0.0,
+                distance: self.p.range_m,
+                confidence: 0.0,
+                ..Default::default()
+            },
+            _ => out.gates[0],
+        };
         out
     }
 }

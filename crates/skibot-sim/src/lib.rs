@@ -10,6 +10,7 @@ pub mod log;
 pub mod programme;
 pub mod scenario;
 pub mod summary;
+pub mod vision;
 
 use std::io::Write;
 
@@ -27,6 +28,8 @@ use skibot_world::Terrain;
 
 pub use scenario::{Scenario, ScenarioError, Upper, PRESETS};
 pub use summary::{GateResult, Outcome, Summary};
+pub use vision::FrameKind;
+use vision::Vision;
 
 /// Every message and the ground truth of one tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -93,18 +96,6 @@ pub struct Simulation {
     vision: Option<Vision>,
 }
 
-/// The closed loop through pixels: the rendered view, the detector and its buffers.
-struct Vision {
-    scene: skibot_vision::Scene,
-    image: skibot_vision::Image,
-    depth: Vec<f32>,
-    detector: skibot_vision::Detector,
-    detections: Vec<skibot_vision::Detection>,
-    frame: u64,
-    /// The last frame's observations: navigation gets them one frame late.
-    pending: Perception,
-}
-
 impl Simulation {
     /// Builds the simulation (the scenario must have been resolved and validated; `terrain` is
     /// what validation built).
@@ -122,6 +113,7 @@ impl Simulation {
             joint_limits: true,
         };
         let c = &s.course;
+        let plant_terrain = pm.terrain.clone();
         let plant = Plant::new(
             pm,
             [c.start_x_m, c.start_y_m],
@@ -171,33 +163,10 @@ impl Simulation {
                 .collect(),
             perception: Perception::default(),
             nav: NavDetail::default(),
-            vision: (s.perception.source == skibot_plant::perception::Source::Vision).then(|| {
-                let fences = c
-                    .gates
-                    .iter()
-                    .map(|g| skibot_vision::Fence {
-                        x: g.x_m,
-                        y: g.y_m,
-                        blue: g.color == GateColor::Blue,
-                    })
-                    .collect();
-                let mut scene = skibot_vision::Scene::with_distractors(
-                    s.terrain.slope_deg.to_radians().tan(),
-                    fences,
-                    s.terrain.length_m,
-                    s.seed,
-                );
-                scene.fence = [c.gate_width_m, c.gate_height_m];
-                Vision {
-                    scene,
-                    image: skibot_vision::Image::new(s.camera.width, s.camera.height),
-                    depth: Vec::with_capacity(s.camera.width * s.camera.height),
-                    detector: skibot_vision::Detector::new(&s.detector),
-                    detections: Vec::with_capacity(64),
-                    frame: 0,
-                    pending: Perception::default(),
-                }
-            }),
+            vision: (s.perception.source == skibot_plant::perception::Source::Vision
+                || s.render.keep_every > 0
+                || s.render.chase_every > 0)
+                .then(|| Vision::new(s, &plant_terrain)),
         }
     }
 
@@ -232,68 +201,18 @@ impl Simulation {
                     let tr = &st.truth;
                     let lat = 0.5 * (tr.point[0][0] + tr.point[1][0]);
                     let (x, y) = (st.c.x - lat * st.c.phi.sin(), st.c.y + lat * st.c.phi.cos());
+                    let by_vision = self.scenario.perception.source == PerceptionSource::Vision;
                     self.perception = match self.vision.as_mut() {
-                        None => self
-                            .perception_model
-                            .observe(t, x, y, st.c.phi, &self.gates),
-                        Some(v) => {
-                            // the camera on the torso top rolls with theta + q3 + psi
-                            let body = &self.plant.model.robot.body;
-                            let kin = st.kinematics(&self.plant.model);
-                            let top = body.point(
-                                &kin,
-                                skibot_model::dof::TORSO,
-                                skibot_model::Vec2::new(0.0, body.torso_length),
-                            );
-                            let (sp, cp) = st.c.phi.sin_cos();
-                            let g = self.plant.model.terrain.base_gradient(st.c.x, st.c.y);
-                            let along = -(g[0] * cp + g[1] * sp);
-                            let pose = skibot_vision::Pose {
-                                position: [
-                                    st.c.x - top.x * sp,
-                                    st.c.y + top.x * cp,
-                                    self.plant.model.terrain.base_height(st.c.x, st.c.y) + top.y,
-                                ],
-                                heading: st.c.phi,
-                                pitch: self.scenario.camera.pitch_deg.to_radians() + along.atan(),
-                                roll: st.c.q[skibot_model::dof::ROLL]
-                                    + st.c.q[skibot_model::dof::TORSO]
-                                    + tr.psi_base,
-                            };
-                            let cam = skibot_vision::Camera::new(&self.scenario.camera, pose);
+                        Some(v) if by_vision => {
                             v.frame += 1;
-                            skibot_vision::render(
-                                &cam,
-                                &v.scene,
-                                &self.scenario.light,
-                                self.scenario.seed ^ v.frame,
-                                &mut v.image,
-                                &mut v.depth,
-                            );
-                            v.detector.detect(&v.image, &cam, &mut v.detections);
-                            let mut p = Perception {
-                                t,
-                                ..Default::default()
-                            };
-                            let range = self.scenario.perception.range_m;
-                            for d in v
-                                .detections
-                                .iter()
-                                .filter(|d| d.distance <= range)
-                                .take(Perception::CAPACITY)
-                            {
-                                p.gates[p.count] = skibot_msgs::GateObservation {
-                                    t,
-                                    color: d.color,
-                                    bearing: d.bearing,
-                                    distance: d.distance,
-                                    confidence: (d.pixels as f64 / 200.0).min(1.0),
-                                };
-                                p.count += 1;
-                            }
+                            v.render_camera(&self.scenario, &self.plant);
+                            let p = v.perceive(&self.scenario, t, &up, sensor.gps_speed);
                             // one frame of latency
                             std::mem::replace(&mut v.pending, p)
                         }
+                        _ => self
+                            .perception_model
+                            .observe(t, x, y, st.c.phi, &self.gates),
                     };
                     let (cmd, nav) =
                         self.navigator
@@ -326,7 +245,37 @@ impl Simulation {
 
     /// The camera's last rendered frame and its number, when perception is vision.
     pub fn camera_frame(&self) -> Option<(u64, &skibot_vision::Image)> {
-        self.vision.as_ref().map(|v| (v.frame, &v.image))
+        self.vision
+            .as_ref()
+            .filter(|_| self.scenario.perception.source == PerceptionSource::Vision)
+            .map(|v| (v.frame, &v.image))
+    }
+
+    /// The detections in the last camera frame, when perception is vision.
+    pub fn detections(&self) -> &[skibot_vision::Detection] {
+        self.vision.as_ref().map_or(&[], |v| &v.detections)
+    }
+
+    /// Renders the robot's view now (whatever the perception), into the frame buffer, and
+    /// returns it.
+    pub fn render_camera(&mut self) -> Option<&skibot_vision::Image> {
+        let v = self.vision.as_mut()?;
+        if self.scenario.perception.source != PerceptionSource::Vision {
+            v.render_camera(&self.scenario, &self.plant);
+        }
+        if self.scenario.render.annotate {
+            v.annotated.clone_from(&v.image);
+            skibot_vision::annotate(&mut v.annotated, &v.detections);
+            return Some(&v.annotated);
+        }
+        Some(&v.image)
+    }
+
+    /// Renders the chase view (the paper's environment camera) now, and returns it.
+    pub fn render_chase(&mut self) -> Option<&skibot_vision::Image> {
+        let v = self.vision.as_mut()?;
+        v.render_chase(&self.scenario, &self.plant);
+        Some(&v.chase)
     }
 
     /// The gates navigation has estimated so far (paper fig. 19).
@@ -367,8 +316,25 @@ impl Simulation {
     pub fn run<W: Write>(
         &mut self,
         log: Option<&mut W>,
-        mut progress: impl FnMut(f64),
+        progress: impl FnMut(f64),
     ) -> Result<Summary, SimError> {
+        self.run_with_frames(log, progress, |_, _, _| Ok(()))
+    }
+
+    /// [`Simulation::run`], handing every `render.keep_every`-th camera frame and every
+    /// `render.chase_every`-th chase frame (counted in upper-level steps, 30 Hz) to `frames`
+    /// with its kind and number.
+    pub fn run_with_frames<W: Write>(
+        &mut self,
+        log: Option<&mut W>,
+        mut progress: impl FnMut(f64),
+        mut frames: impl FnMut(FrameKind, u64, &skibot_vision::Image) -> std::io::Result<()>,
+    ) -> Result<Summary, SimError> {
+        let (keep, chase) = (
+            self.scenario.render.keep_every,
+            self.scenario.render.chase_every,
+        );
+        let mut last_seq = 0;
         let every = self.scenario.sim.log_every.max(1) as u64;
         let mut log = log;
         if let Some(w) = log.as_deref_mut() {
@@ -389,6 +355,20 @@ impl Simulation {
             }
             if self.tick.is_multiple_of(250) {
                 progress(self.plant.state.t);
+            }
+            if self.seq != last_seq {
+                last_seq = self.seq;
+                let n = self.seq as u64;
+                if keep > 0 && n.is_multiple_of(keep) {
+                    if let Some(img) = self.render_camera() {
+                        frames(FrameKind::Camera, n, img)?;
+                    }
+                }
+                if chase > 0 && n.is_multiple_of(chase) {
+                    if let Some(img) = self.render_chase() {
+                        frames(FrameKind::Chase, n, img)?;
+                    }
+                }
             }
             if let Some(o) = self.outcome() {
                 break o;

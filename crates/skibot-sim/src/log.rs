@@ -92,6 +92,8 @@ pub const COLUMNS: &[(&str, &str, &str)] = &[
     ("target_angle", "rad", "phi - phi_o to the current gate (0 when lost, as in the paper)"),
     ("gate_distance", "m", "distance to the current gate (the maximal distance when lost)"),
     ("seen", "count", "gates perception reported in the last frame"),
+    ("seen_bearing", "rad", "perception's tracked target: bearing of the nearest gate seen (0 when lost, as in the paper's fig. 16)"),
+    ("seen_distance", "m", "perception's tracked target: its distance (the maximal distance when lost)"),
 ];
 
 /// Writes the CSV header.
@@ -117,7 +119,7 @@ pub fn write_row<W: Write>(w: &mut W, r: &TickRecord) -> std::io::Result<()> {
     } else {
         0.0
     };
-    let vals: [f64; 85] = [
+    let vals: [f64; 87] = [
         r.t,
         c.x,
         c.y,
@@ -207,6 +209,8 @@ pub fn write_row<W: Write>(w: &mut W, r: &TickRecord) -> std::io::Result<()> {
         r.nav.target_angle,
         r.nav.gate_distance,
         r.perception.count as f64,
+        r.perception.target.bearing,
+        r.perception.target.distance,
     ];
     for (i, v) in vals.iter().enumerate() {
         if i > 0 {
@@ -230,6 +234,6 @@ mod tests {
                 "docs/log.md lacks `{name}` ({unit})"
             );
         }
-        assert_eq!(COLUMNS.len(), 85);
+        assert_eq!(COLUMNS.len(), 87);
     }
 }

@@ -108,6 +108,10 @@ pub struct Scenario {
     pub light: skibot_vision::Light,
     /// The gate detector.
     pub detector: skibot_vision::DetectorParams,
+    /// The vision's size filter and lost-gate output.
+    pub tracker: skibot_vision::TrackerParams,
+    /// What the renderer draws, and the frames a run keeps.
+    pub render: skibot_vision::RenderParams,
     /// The robot's pose at the start.
     pub initial: InitialPose,
     /// Rates of the schedule.
@@ -162,6 +166,8 @@ impl Scenario {
             camera: skibot_vision::CameraParams::default(),
             light: skibot_vision::Light::default(),
             detector: skibot_vision::DetectorParams::default(),
+            tracker: skibot_vision::TrackerParams::default(),
+            render: skibot_vision::RenderParams::default(),
             initial: InitialPose::default(),
             rates: Rates::default(),
             sim: SimParams::default(),
@@ -366,6 +372,63 @@ impl Scenario {
         toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialise the scenario: {e}\n"))
     }
 
+    /// The camera, light, detector, tracker and renderer sections.
+    fn check_vision(&self, c: &mut Checker) {
+        let cam = &self.camera;
+        for (f, v) in [("camera.width", cam.width), ("camera.height", cam.height)] {
+            if !(16..=4096).contains(&v) {
+                c.fail(f, v, "must be between 16 and 4096 pixels");
+            }
+        }
+        c.within("camera.fov_deg", cam.fov_deg, 1.0, 170.0);
+        c.within("camera.pitch_deg", cam.pitch_deg, -60.0, 60.0);
+        let l = &self.light;
+        c.within("light.sun_elevation_deg", l.sun_elevation_deg, -90.0, 90.0);
+        c.finite("light.sun_azimuth_deg", l.sun_azimuth_deg);
+        c.within("light.overcast", l.overcast, 0.0, 1.0);
+        c.within("light.exposure", l.exposure, 0.0, 10.0);
+        c.within("light.noise", l.noise, 0.0, 100.0);
+        let d = &self.detector;
+        c.within("detector.chroma_margin", d.chroma_margin, 0.0, 1.0);
+        c.within("detector.red_max_green", d.red_max_green, 0.0, 1.0);
+        c.within(
+            "detector.blue_max_hue_deg",
+            d.blue_max_hue_deg,
+            180.0,
+            300.0,
+        );
+        if d.min_pixels == 0 {
+            c.fail("detector.min_pixels", d.min_pixels, "must be at least 1");
+        }
+        c.positive("detector.aspect[0]", d.aspect[0]);
+        c.positive("detector.aspect[1]", d.aspect[1]);
+        if d.aspect[0] > d.aspect[1] {
+            c.fail(
+                "detector.aspect",
+                format!("{:?}", d.aspect),
+                "must be [min, max]",
+            );
+        }
+        c.positive("detector.fence[0]", d.fence[0]);
+        c.positive("detector.fence[1]", d.fence[1]);
+        c.within("detector.width_correction", d.width_correction, 0.1, 10.0);
+        let t = &self.tracker;
+        c.within("tracker.gain_growing", t.gain_growing, 0.0, 1.0);
+        c.within("tracker.gain_shrinking", t.gain_shrinking, 0.0, 1.0);
+        c.positive("tracker.match_bearing_deg", t.match_bearing_deg);
+        c.positive("tracker.match_distance_fraction", t.match_distance_fraction);
+        if t.lost_after_frames == 0 {
+            c.fail("tracker.lost_after_frames", 0, "must be at least 1");
+        }
+        c.positive("tracker.max_distance_m", t.max_distance_m);
+        let r = &self.render;
+        c.within("render.ground_cell_m", r.ground_cell_m, 0.01, 10.0);
+        c.positive("render.tree_spacing_m", r.tree_spacing_m);
+        c.within("render.markers_per_m", r.markers_per_m, 0.0, 10.0);
+        c.positive("render.chase_distance_m", r.chase_distance_m);
+        c.positive("render.chase_height_m", r.chase_height_m);
+    }
+
     /// Checks every field; returns the terrain it builds on the way (needed to check the course).
     pub fn validate(&self, dir: &Path, path: &str) -> Result<Terrain, ScenarioError> {
         let mut c = Checker::new();
@@ -408,6 +471,7 @@ impl Scenario {
         self.programme.check("programme", &mut c);
         self.navigation.check("navigation", &mut c);
         self.perception.check("perception", &mut c);
+        self.check_vision(&mut c);
         if self.upper == Upper::Navigation && self.course.gates.is_empty() {
             c.fail(
                 "upper",

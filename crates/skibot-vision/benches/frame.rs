@@ -2,7 +2,8 @@
 //! Run: `cargo bench -p skibot-vision --bench frame`.
 
 use skibot_vision::{
-    render, Camera, CameraParams, Detector, DetectorParams, Fence, Image, Light, Pose, Scene,
+    Camera, CameraParams, Detector, DetectorParams, Fence, Ground, Image, Light, Pose,
+    RenderParams, Renderer, Scene,
 };
 
 fn main() {
@@ -18,7 +19,13 @@ fn setup() -> (Camera, Scene) {
             blue: i % 2 == 0,
         })
         .collect();
-    let scene = Scene::with_distractors(tan, fences, 80.0, 1);
+    let scene = Scene::with_distractors(
+        Ground::plane(tan),
+        fences,
+        80.0,
+        &RenderParams::default(),
+        1,
+    );
     let pose = Pose {
         position: [8.0, 0.0, -tan * 8.0 + 0.9],
         heading: 0.05,
@@ -32,21 +39,61 @@ fn setup() -> (Camera, Scene) {
 fn render_frame(bencher: divan::Bencher) {
     let (cam, scene) = setup();
     let mut img = Image::new(320, 200);
-    let mut depth = Vec::new();
+    let mut renderer = Renderer::new();
     let light = Light::default();
-    bencher.bench_local(|| render(&cam, &scene, &light, 1, &mut img, &mut depth));
+    bencher.bench_local(|| renderer.render(&cam, &scene, &light, 1, &mut img));
 }
 
 #[divan::bench(sample_count = 100)]
 fn detect_frame(bencher: divan::Bencher) {
     let (cam, scene) = setup();
     let mut img = Image::new(320, 200);
-    let mut depth = Vec::new();
-    render(&cam, &scene, &Light::default(), 1, &mut img, &mut depth);
+    Renderer::new().render(&cam, &scene, &Light::default(), 1, &mut img);
     let mut det = Detector::new(&DetectorParams::default());
     let mut out = Vec::new();
     bencher.bench_local(|| {
         det.detect(&img, &cam, &mut out);
         out.len()
+    });
+}
+
+#[divan::bench(sample_count = 100)]
+fn render_frame_no_noise(bencher: divan::Bencher) {
+    let (cam, scene) = setup();
+    let mut img = Image::new(320, 200);
+    let mut renderer = Renderer::new();
+    let light = Light {
+        noise: 0.0,
+        ..Default::default()
+    };
+    bencher.bench_local(|| renderer.render(&cam, &scene, &light, 1, &mut img));
+}
+
+/// The same view on a heightfield: the plane with 5 mm bumps on a 0.1 m grid.
+#[divan::bench(sample_count = 100)]
+fn render_frame_heightfield(bencher: divan::Bencher) {
+    let (cam, mut scene) = setup();
+    let tan = 7f64.to_radians().tan();
+    scene.ground = Ground::sampled([0.0, 120.0, -20.0, 20.0], 0.1, |x, y| {
+        -tan * x + 0.004 * (2.1 * x + 0.3 * y).sin() + 0.003 * (1.7 * y - 0.4 * x).cos()
+    });
+    let mut img = Image::new(320, 200);
+    let mut renderer = Renderer::new();
+    let light = Light::default();
+    bencher.bench_local(|| renderer.render(&cam, &scene, &light, 1, &mut img));
+}
+
+#[divan::bench(sample_count = 20)]
+fn ground_samples_64000(bencher: divan::Bencher) {
+    let tan = 7f64.to_radians().tan();
+    let g = Ground::sampled([0.0, 120.0, -20.0, 20.0], 0.1, |x, _| -tan * x);
+    bencher.bench_local(|| {
+        let mut acc = 0.0;
+        for i in 0..64000 {
+            let x = 8.0 + (i % 320) as f64 * 0.01;
+            let y = -2.0 + (i / 320) as f64 * 0.02;
+            acc += g.deviation_at(0, divan::black_box(x), y).1;
+        }
+        acc
     });
 }

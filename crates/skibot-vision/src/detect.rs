@@ -69,6 +69,14 @@ pub struct Detection {
     pub distance: f64,
 }
 
+/// The colour tests' constants.
+struct Thresholds {
+    margin: f32,
+    blue_hue: f32,
+    red_green: f32,
+    dark: f32,
+}
+
 /// The detector with its reusable buffers.
 #[derive(Debug, Clone, Default)]
 pub struct Detector {
@@ -88,23 +96,23 @@ impl Detector {
         }
     }
 
-    fn classify(&self, px: [u8; 3]) -> u8 {
-        let (r, g, b) = (px[0] as u32, px[1] as u32, px[2] as u32);
+    /// The pixel's class: 0 none, 1 blue, 2 red. The chromaticity tests `c - max(others) >
+    /// margin` on `c / (r + g + b)` are made without the division, as `c - max(others) >
+    /// margin (r + g + b)`.
+    #[inline(always)]
+    fn classify(k: &Thresholds, px: [u8; 3]) -> u8 {
+        let (r, g, b) = (px[0] as f32, px[1] as f32, px[2] as f32);
         let s = r + g + b;
-        if s < self.p.min_brightness {
-            return 0;
-        }
-        let (rc, gc, bc) = (
-            r as f64 / s as f64,
-            g as f64 / s as f64,
-            b as f64 / s as f64,
-        );
-        // blue: the fence's hue (about 225 deg), not the deeper blue of clothing (about 233 deg)
-        let hue_blue = |r: f64, g: f64, b: f64| 240.0 - 60.0 * (g - r) / (b - r.min(g)).max(1e-9);
-        if bc - rc.max(gc) > self.p.chroma_margin && hue_blue(rc, gc, bc) <= self.p.blue_max_hue_deg
-        {
+        let m = k.margin * s;
+        // blue: the fence's hue (about 225 deg), not the deeper blue of clothing (about 233
+        // deg): hue = 240 - 60 (g - r) / (b - min(r, g)) <= H
+        let blue = b - r.max(g) > m && 60.0 * (g - r) >= k.blue_hue * (b - r.min(g));
+        let red = r - g.max(b) > m && g < k.red_green * s;
+        if s < k.dark {
+            0
+        } else if blue {
             1
-        } else if rc - gc.max(bc) > self.p.chroma_margin && gc < self.p.red_max_green {
+        } else if red {
             2
         } else {
             0
@@ -119,8 +127,14 @@ impl Detector {
         self.class.resize(n, 0);
         self.seen.clear();
         self.seen.resize(n, false);
-        for i in 0..n {
-            self.class[i] = self.classify(img.rgb[i]);
+        let k = Thresholds {
+            margin: self.p.chroma_margin as f32,
+            blue_hue: (240.0 - self.p.blue_max_hue_deg) as f32,
+            red_green: self.p.red_max_green as f32,
+            dark: self.p.min_brightness as f32,
+        };
+        for (c, px) in self.class.iter_mut().zip(&img.rgb) {
+            *c = Self::classify(&k, *px);
         }
         let (sr, cr) = cam.pose.roll.sin_cos();
         let [cx, cy] = cam.centre;
@@ -224,6 +238,46 @@ impl Detector {
             });
         }
         out.sort_by(|a, b| a.distance.total_cmp(&b.distance));
+    }
+}
+
+/// Draws each detection's rectangle into `img` (yellow for blue fences, green for red ones),
+/// with a cross at its centre.
+pub fn annotate(img: &mut Image, detections: &[Detection]) {
+    let (w, h) = (img.width as i64, img.height as i64);
+    let mut put = |x: f64, y: f64, c: [u8; 3]| {
+        let (u, v) = (x.floor() as i64, y.floor() as i64);
+        if (0..w).contains(&u) && (0..h).contains(&v) {
+            img.rgb[(v * w + u) as usize] = c;
+        }
+    };
+    for d in detections {
+        let c = match d.color {
+            FenceColor::Blue => [255, 230, 0],
+            FenceColor::Red => [0, 230, 60],
+        };
+        // each side one pixel outside the fitted rectangle, so the fence stays visible
+        let m = [
+            0.25 * (d.corners[0][0] + d.corners[1][0] + d.corners[2][0] + d.corners[3][0]),
+            0.25 * (d.corners[0][1] + d.corners[1][1] + d.corners[2][1] + d.corners[3][1]),
+        ];
+        let grow = |p: [f64; 2]| {
+            let (dx, dy) = (p[0] - m[0], p[1] - m[1]);
+            let l = (dx * dx + dy * dy).sqrt().max(1e-9);
+            [p[0] + 1.5 * dx / l, p[1] + 1.5 * dy / l]
+        };
+        for k in 0..4 {
+            let (a, b) = (grow(d.corners[k]), grow(d.corners[(k + 1) % 4]));
+            let n = ((b[0] - a[0]).abs().max((b[1] - a[1]).abs()).ceil() as usize).clamp(1, 4096);
+            for i in 0..=n {
+                let f = i as f64 / n as f64;
+                put(a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), c);
+            }
+        }
+        for k in -2..=2 {
+            put(d.centre[0] + k as f64, d.centre[1], c);
+            put(d.centre[0], d.centre[1] + k as f64, c);
+        }
     }
 }
 

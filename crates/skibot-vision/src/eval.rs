@@ -5,7 +5,7 @@ use skibot_msgs::FenceColor;
 
 use crate::camera::{Camera, CameraParams, Pose};
 use crate::detect::{Detection, Detector, DetectorParams};
-use crate::render::{render, Fence, Image, Light, Rng, Scene};
+use crate::render::{Fence, Ground, Image, Light, RenderParams, Renderer, Rng, Scene};
 
 /// The detector's score.
 #[derive(Debug, Clone, Serialize)]
@@ -44,15 +44,17 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
-/// Renders `frames` views of a slalom slope from poses along it, under lighting drawn from the
-/// seed, and scores the detector.
+/// Renders `frames` views of a slalom of eight gates 15 m apart on `ground` (which should
+/// cover x from 0 to 140 m) from poses along it, under lighting drawn from the seed, and scores
+/// the detector.
 pub fn evaluate(
     cam_p: &CameraParams,
     det_p: &DetectorParams,
+    ground: Ground,
+    render_p: &RenderParams,
     frames: usize,
     seed: u64,
 ) -> EvalReport {
-    let tan = 7f64.to_radians().tan();
     let fences: Vec<Fence> = (0..8)
         .map(|i| Fence {
             x: 15.0 + 15.0 * i as f64,
@@ -60,10 +62,11 @@ pub fn evaluate(
             blue: i % 2 == 0,
         })
         .collect();
-    let scene = Scene::with_distractors(tan, fences.clone(), 140.0, seed);
+    let scene = Scene::with_distractors(ground, fences.clone(), 140.0, render_p, seed);
+    let ground = &scene.ground;
     let mut r = Rng(seed ^ 0xE7A1);
     let mut img = Image::new(cam_p.width, cam_p.height);
-    let mut depth = Vec::new();
+    let mut renderer = Renderer::new();
     let mut det = Detector::new(det_p);
     let mut out: Vec<Detection> = Vec::new();
     let (mut visible, mut found, mut false_count) = (0usize, 0usize, 0usize);
@@ -74,7 +77,7 @@ pub fn evaluate(
         let x = 2.0 + 100.0 * r.uniform();
         let y = -3.0 + 6.0 * r.uniform();
         let pose = Pose {
-            position: [x, y, -tan * x + 0.75 + 0.2 * r.uniform()],
+            position: [x, y, ground.height(x, y) + 0.75 + 0.2 * r.uniform()],
             heading: 0.6 * (r.uniform() - 0.5),
             pitch: (cam_p.pitch_deg + 4.0 * (r.uniform() - 0.5)).to_radians(),
             roll: 0.7 * (r.uniform() - 0.5),
@@ -87,13 +90,13 @@ pub fn evaluate(
             noise: 1.0 + 6.0 * r.uniform(),
         };
         let cam = Camera::new(cam_p, pose);
-        render(&cam, &scene, &light, seed ^ k as u64, &mut img, &mut depth);
+        renderer.render(&cam, &scene, &light, seed ^ k as u64, &mut img);
         det.detect(&img, &cam, &mut out);
         let mut used = vec![false; out.len()];
         for f in &fences {
             // visible: the whole fence panel inside the image (a fence cut by the border is
             // not counted, and the detector does not report it)
-            let z = -tan * f.x;
+            let z = ground.height(f.x, f.y);
             let inside = [(-0.3, 0.0), (0.3, 0.0), (0.3, 0.42), (-0.3, 0.42)]
                 .iter()
                 .all(|(dy, dz)| {

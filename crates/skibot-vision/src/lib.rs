@@ -5,10 +5,12 @@ pub mod camera;
 pub mod detect;
 pub mod eval;
 pub mod render;
+pub mod track;
 
 pub use camera::{Camera, CameraParams, Pose};
-pub use detect::{Detection, Detector, DetectorParams};
-pub use render::{render, Fence, Image, Light, Scene};
+pub use detect::{annotate, Detection, Detector, DetectorParams};
+pub use render::{Fence, Ground, Image, Light, Quad, RenderParams, Renderer, Scene};
+pub use track::{GateTracker, TrackerParams};
 
 #[cfg(test)]
 mod tests {
@@ -16,10 +18,15 @@ mod tests {
 
     fn view(fences: Vec<Fence>, pose: Pose, light: &Light) -> (Image, Camera) {
         let cam = Camera::new(&CameraParams::default(), pose);
-        let scene = Scene::with_distractors(7f64.to_radians().tan(), fences, 80.0, 3);
+        let scene = Scene::with_distractors(
+            Ground::plane(7f64.to_radians().tan()),
+            fences,
+            80.0,
+            &RenderParams::default(),
+            3,
+        );
         let mut img = Image::new(320, 200);
-        let mut depth = Vec::new();
-        render(&cam, &scene, light, 1, &mut img, &mut depth);
+        Renderer::new().render(&cam, &scene, light, 1, &mut img);
         (img, cam)
     }
 
@@ -128,7 +135,7 @@ mod distractor_tests {
     #[test]
     fn dark_blue_figures_and_orange_boxes_are_not_gates() {
         let tan = 7f64.to_radians().tan();
-        let mut scene = Scene::with_distractors(tan, vec![], 0.0, 1);
+        let mut scene = Scene::new(Ground::plane(tan), vec![]);
         scene.markers = vec![
             ([12.0, 1.0], false),
             ([14.0, -1.0], true),
@@ -147,8 +154,7 @@ mod distractor_tests {
                 },
             );
             let mut img = Image::new(320, 200);
-            let mut depth = Vec::new();
-            render(&cam, &scene, &Light::default(), 2, &mut img, &mut depth);
+            Renderer::new().render(&cam, &scene, &Light::default(), 2, &mut img);
             let mut det = Detector::new(&DetectorParams::default());
             let mut out = Vec::new();
             det.detect(&img, &cam, &mut out);
@@ -161,9 +167,16 @@ mod distractor_tests {
 mod eval_tests {
     #[test]
     fn the_detector_scores_on_rendered_frames() {
+        // a slope with centimetre waves, sampled as the renderer's heightfield
+        let tan = 7f64.to_radians().tan();
+        let ground = super::Ground::sampled([0.0, 140.0, -20.0, 20.0], 0.1, |x, y| {
+            -tan * x + 0.01 * (1.3 * x).sin() * (0.9 * y).cos()
+        });
         let r = super::eval::evaluate(
             &super::CameraParams::default(),
             &super::DetectorParams::default(),
+            ground,
+            &super::RenderParams::default(),
             200,
             5,
         );

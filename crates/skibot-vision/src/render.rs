@@ -1,12 +1,14 @@
-//! A small software renderer of the robot's view: the slope (shaded snow with a texture), the
-//! sky, the gates as blue and red fences with their poles, distractors (trees, coloured
-//! markers), under varying light with exposure and sensor noise. Deterministic for a seed.
+//! A small software renderer of the robot's view: the slope's own heightfield (the same surface
+//! the plant skis on, shaded from its normals, with a snow texture and fog), the sky, the gates
+//! as blue and red fences with their poles, distractors (trees, coloured markers), the robot
+//! itself for the chase view, under varying light with exposure and sensor noise.
+//! Deterministic for a seed.
 
 use serde::{Deserialize, Serialize};
 
 use crate::camera::Camera;
 
-/// Lighting and image conditions (scenario section `[camera.light]`).
+/// Lighting and image conditions (scenario section `[light]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Light {
@@ -34,6 +36,235 @@ impl Default for Light {
     }
 }
 
+/// What the renderer draws besides the camera's own parameters (scenario section `[render]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RenderParams {
+    /// Cell of the heightfield the renderer samples from the terrain, m (0.1: the terrain's
+    /// irregularities down to their shortest wavelength, 0.5 m).
+    pub ground_cell_m: f64,
+    /// Trees and coloured markers beside the course (true).
+    pub distractors: bool,
+    /// Mean spacing of the trees along the slope, m (6).
+    pub tree_spacing_m: f64,
+    /// Markers (orange boxes, dark-blue figures) per metre of slope (1/15).
+    pub markers_per_m: f64,
+    /// Keep every n-th camera frame of a run as PNG in its directory (0: none).
+    pub keep_every: u64,
+    /// Keep every n-th frame of the chase view (the paper's environment camera, fig. 11) as
+    /// PNG in the run's directory (0: none).
+    pub chase_every: u64,
+    /// Draw the detections into the kept camera frames (false).
+    pub annotate: bool,
+    /// Chase camera: distance behind the robot, m (3.5).
+    pub chase_distance_m: f64,
+    /// Chase camera: height above the snow, m (1.8).
+    pub chase_height_m: f64,
+}
+
+impl Default for RenderParams {
+    fn default() -> Self {
+        Self {
+            ground_cell_m: 0.1,
+            distractors: true,
+            tree_spacing_m: 6.0,
+            markers_per_m: 1.0 / 15.0,
+            keep_every: 0,
+            chase_every: 0,
+            annotate: false,
+            chase_distance_m: 3.5,
+            chase_height_m: 1.8,
+        }
+    }
+}
+
+/// The snow surface as the renderer sees it: a reference plane `z = a + b_x x + b_y y` and,
+/// on a regular grid, the surface's height above it (bilinear between grid points, so the
+/// surface is the heightfield mesh of the grid). Outside the grid the plane continues. Coarser
+/// copies of the grid (each the 2 x 2 means of the one before) serve distant pixels, whose
+/// footprint on the snow spans many cells.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ground {
+    /// `[a, b_x, b_y]` of the reference plane.
+    pub plane: [f64; 3],
+    /// x of column 0, m.
+    pub x0: f64,
+    /// y of row 0, m.
+    pub y0: f64,
+    /// The grid and its coarser copies, finest first (empty for a plane).
+    pub levels: Vec<GridLevel>,
+}
+
+/// One resolution of the ground's heightfield.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridLevel {
+    /// Cell, m.
+    pub cell: f64,
+    /// `1 / cell`, 1/m.
+    pub inv_cell: f64,
+    /// Columns (along x).
+    pub ncols: usize,
+    /// Rows (along y).
+    pub nrows: usize,
+    /// Height above the plane at the grid points, row-major, m.
+    pub dev: Vec<f32>,
+}
+
+impl GridLevel {
+    /// Height above the plane and its gradient at grid coordinates `(x, y)` from the grid's
+    /// origin, m (zero outside the grid).
+    #[inline(always)]
+    fn sample(&self, x: f64, y: f64) -> (f64, f64, f64) {
+        let inv = self.inv_cell;
+        let fx = x * inv;
+        let fy = y * inv;
+        if !(fx >= 0.0 && fy >= 0.0) {
+            return (0.0, 0.0, 0.0);
+        }
+        // in range of i32 after the test below; truncation is the floor for positive values
+        let (ci, ri) = (fx.min(1e9) as i32, fy.min(1e9) as i32);
+        let (c, r) = (ci as usize, ri as usize);
+        if c + 1 >= self.ncols || r + 1 >= self.nrows {
+            return (0.0, 0.0, 0.0);
+        }
+        let (tx, ty) = (fx - ci as f64, fy - ri as f64);
+        let i = r * self.ncols + c;
+        let z00 = self.dev[i] as f64;
+        let z10 = self.dev[i + 1] as f64;
+        let z01 = self.dev[i + self.ncols] as f64;
+        let z11 = self.dev[i + self.ncols + 1] as f64;
+        let a = z00 + (z10 - z00) * tx;
+        let b = z01 + (z11 - z01) * tx;
+        (
+            a + (b - a) * ty,
+            ((z10 - z00) + (z11 - z10 - z01 + z00) * ty) * inv,
+            (b - a) * inv,
+        )
+    }
+
+    /// The grid of 2 x 2 means, or `None` when this one is already small.
+    fn coarser(&self) -> Option<Self> {
+        if self.ncols < 8 || self.nrows < 8 {
+            return None;
+        }
+        let (nc, nr) = (self.ncols / 2, self.nrows / 2);
+        let mut dev = Vec::with_capacity(nc * nr);
+        for r in 0..nr {
+            for c in 0..nc {
+                let i = 2 * r * self.ncols + 2 * c;
+                let j = i + self.ncols;
+                dev.push(0.25 * (self.dev[i] + self.dev[i + 1] + self.dev[j] + self.dev[j + 1]));
+            }
+        }
+        Some(Self {
+            cell: 2.0 * self.cell,
+            inv_cell: 0.5 / self.cell,
+            ncols: nc,
+            nrows: nr,
+            dev,
+        })
+    }
+}
+
+impl Ground {
+    /// A plane slope `z = -tan x`.
+    pub fn plane(tan_slope: f64) -> Self {
+        Self {
+            plane: [0.0, -tan_slope, 0.0],
+            x0: 0.0,
+            y0: 0.0,
+            levels: Vec::new(),
+        }
+    }
+
+    /// The surface `height(x, y)` sampled every `cell` over `[x_min, x_max, y_min, y_max]`,
+    /// with the least-squares plane of the samples as reference.
+    pub fn sampled(extent: [f64; 4], cell: f64, height: impl Fn(f64, f64) -> f64) -> Self {
+        let ncols = ((extent[1] - extent[0]) / cell).ceil().max(1.0) as usize + 1;
+        let nrows = ((extent[3] - extent[2]) / cell).ceil().max(1.0) as usize + 1;
+        let mut z = Vec::with_capacity(ncols * nrows);
+        // normal equations of z = a + bx x + by y, in coordinates centred on the grid
+        let (xc, yc) = (
+            0.5 * (ncols - 1) as f64 * cell,
+            0.5 * (nrows - 1) as f64 * cell,
+        );
+        let (mut sz, mut sxz, mut syz, mut sxx, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for r in 0..nrows {
+            for c in 0..ncols {
+                let (x, y) = (extent[0] + c as f64 * cell, extent[2] + r as f64 * cell);
+                let h = height(x, y);
+                z.push(h);
+                let (dx, dy) = (c as f64 * cell - xc, r as f64 * cell - yc);
+                sz += h;
+                sxz += dx * h;
+                syz += dy * h;
+                sxx += dx * dx;
+                syy += dy * dy;
+            }
+        }
+        // on a full regular grid the centred x and y are uncorrelated
+        let n = (ncols * nrows) as f64;
+        let bx = if sxx > 0.0 { sxz / sxx } else { 0.0 };
+        let by = if syy > 0.0 { syz / syy } else { 0.0 };
+        let a = sz / n - bx * (extent[0] + xc) - by * (extent[2] + yc);
+        let mut dev = Vec::with_capacity(z.len());
+        for r in 0..nrows {
+            for c in 0..ncols {
+                let (x, y) = (extent[0] + c as f64 * cell, extent[2] + r as f64 * cell);
+                dev.push((z[r * ncols + c] - (a + bx * x + by * y)) as f32);
+            }
+        }
+        let mut levels = vec![GridLevel {
+            cell,
+            inv_cell: 1.0 / cell,
+            ncols,
+            nrows,
+            dev,
+        }];
+        while levels.len() < MAX_LEVELS {
+            match levels.last().and_then(GridLevel::coarser) {
+                Some(l) => levels.push(l),
+                None => break,
+            }
+        }
+        Self {
+            plane: [a, bx, by],
+            x0: extent[0],
+            y0: extent[2],
+            levels,
+        }
+    }
+
+    /// Height above the plane and its gradient at `(x, y)` on the finest grid (zero outside
+    /// it).
+    #[inline]
+    pub fn deviation(&self, x: f64, y: f64) -> (f64, f64, f64) {
+        self.deviation_at(0, x, y)
+    }
+
+    /// The same on grid `level` (clamped to the coarsest).
+    #[inline(always)]
+    pub fn deviation_at(&self, level: usize, x: f64, y: f64) -> (f64, f64, f64) {
+        match self
+            .levels
+            .get(level.min(self.levels.len().saturating_sub(1)))
+        {
+            Some(l) => l.sample(x - self.x0, y - self.y0),
+            None => (0.0, 0.0, 0.0),
+        }
+    }
+
+    /// Snow height at `(x, y)`, m.
+    #[inline]
+    pub fn height(&self, x: f64, y: f64) -> f64 {
+        let [a, bx, by] = self.plane;
+        a + bx * x + by * y + self.deviation(x, y).0
+    }
+}
+
+/// Coarsest level kept of the ground's grid.
+const MAX_LEVELS: usize = 8;
+
 /// A gate fence in the scene.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Fence {
@@ -45,11 +276,20 @@ pub struct Fence {
     pub blue: bool,
 }
 
-/// The scene: a plane slope and what stands on it.
+/// A flat-coloured planar convex quad in the world (the robot's parts in the chase view).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Quad {
+    /// Corners in order, m.
+    pub corners: [[f64; 3]; 4],
+    /// Colour before lighting, 8-bit levels.
+    pub color: [f64; 3],
+}
+
+/// The scene: the snow and what stands on it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene {
-    /// `tan` of the slope's inclination (the snow is `z = -tan x`).
-    pub tan_slope: f64,
+    /// The snow surface.
+    pub ground: Ground,
     /// Fence width and height, m.
     pub fence: [f64; 2],
     /// Pole height, m.
@@ -64,41 +304,50 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// Snow height at `(x, y)`.
-    pub fn ground(&self, x: f64) -> f64 {
-        -self.tan_slope * x
+    /// A scene without distractors.
+    pub fn new(ground: Ground, fences: Vec<Fence>) -> Self {
+        Self {
+            ground,
+            fence: [0.6, 0.4],
+            pole_height: 1.2,
+            fences,
+            trees: Vec::new(),
+            markers: Vec::new(),
+        }
     }
 
-    /// A scene with seeded distractors beside the course.
-    pub fn with_distractors(tan_slope: f64, fences: Vec<Fence>, length: f64, seed: u64) -> Self {
+    /// A scene with seeded distractors beside the course over `length` m of slope.
+    pub fn with_distractors(
+        ground: Ground,
+        fences: Vec<Fence>,
+        length: f64,
+        p: &RenderParams,
+        seed: u64,
+    ) -> Self {
+        let mut s = Self::new(ground, fences);
+        if !p.distractors {
+            return s;
+        }
         let mut r = Rng(seed ^ 0x7EE5);
-        let mut trees = Vec::new();
         let mut x = 0.0;
+        let spacing = p.tree_spacing_m.max(0.1);
         while x < length {
-            x += 3.0 + 6.0 * r.uniform();
+            x += spacing * (0.5 + r.uniform());
             let side = if r.uniform() < 0.5 { -1.0 } else { 1.0 };
-            trees.push([
+            s.trees.push([
                 x,
                 side * (7.0 + 10.0 * r.uniform()),
                 2.0 + 3.0 * r.uniform(),
             ]);
         }
-        let mut markers = Vec::new();
-        for _ in 0..(length / 15.0) as usize {
+        for _ in 0..(length * p.markers_per_m.max(0.0)) as usize {
             let side = if r.uniform() < 0.5 { -1.0 } else { 1.0 };
-            markers.push((
+            s.markers.push((
                 [length * r.uniform(), side * (4.0 + 4.0 * r.uniform())],
                 r.uniform() < 0.5,
             ));
         }
-        Self {
-            tan_slope,
-            fence: [0.6, 0.4],
-            pole_height: 1.2,
-            fences,
-            trees,
-            markers,
-        }
+        s
     }
 }
 
@@ -148,202 +397,493 @@ impl Image {
         }
         out
     }
-}
-
-fn hash2(ix: i64, iy: i64) -> f64 {
-    let mut z = (ix as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (iy as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
-    z = (z ^ (z >> 29)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    ((z ^ (z >> 32)) & 0xFFFF) as f64 / 65535.0
-}
-
-/// Renders the camera's view of the scene into `img` (reused between frames). `depth` is a
-/// scratch buffer of the image's size.
-pub fn render(
-    cam: &Camera,
-    scene: &Scene,
-    light: &Light,
-    seed: u64,
-    img: &mut Image,
-    depth: &mut Vec<f32>,
-) {
-    let (w, h) = (cam.width, cam.height);
-    img.width = w;
-    img.height = h;
-    img.rgb.resize(w * h, [0; 3]);
-    depth.resize(w * h, f32::INFINITY);
-    let p = cam.pose.position;
-    let t = scene.tan_slope;
-    let (se, ce) = light.sun_elevation_deg.to_radians().sin_cos();
-    let (sa, ca) = light.sun_azimuth_deg.to_radians().sin_cos();
-    let sun = [ce * ca, ce * sa, se];
-    let n = {
-        let l = (1.0 + t * t).sqrt();
-        [t / l, 0.0, 1.0 / l]
-    };
-    let diffuse = (sun[0] * n[0] + sun[1] * n[1] + sun[2] * n[2]).max(0.0);
-    let oc = light.overcast.clamp(0.0, 1.0);
-    let snow_light = 0.55 + 0.45 * ((1.0 - oc) * diffuse + oc * 0.8);
-    let sky_top = [70.0 + 120.0 * oc, 120.0 + 80.0 * oc, 210.0 - 10.0 * oc];
-    let sky_low = [200.0 + 30.0 * oc, 215.0 + 20.0 * oc, 235.0];
-    let ex = light.exposure;
-    // the ray is linear in the column: one addition a pixel
-    let r0 = cam.ray(0.5, 0.5);
-    let du = {
-        let a = cam.ray(1.5, 0.5);
-        [a[0] - r0[0], a[1] - r0[1], a[2] - r0[2]]
-    };
-    let dv = {
-        let a = cam.ray(0.5, 1.5);
-        [a[0] - r0[0], a[1] - r0[1], a[2] - r0[2]]
-    };
-    for v in 0..h {
-        let mut r = [
-            r0[0] + v as f64 * dv[0],
-            r0[1] + v as f64 * dv[1],
-            r0[2] + v as f64 * dv[2],
-        ];
-        for u in 0..w {
-            if u > 0 {
-                r[0] += du[0];
-                r[1] += du[1];
-                r[2] += du[2];
-            }
-            let den = r[2] + t * r[0];
-            let i = v * w + u;
-            let mut c;
-            if den < -1e-9 {
-                let s = (-t * p[0] - p[2]) / den;
-                if s > 0.0 {
-                    let (gx, gy) = (p[0] + s * r[0], p[1] + s * r[1]);
-                    let tex =
-                        0.96 + 0.06 * hash2((gx * 4.0).floor() as i64, (gy * 4.0).floor() as i64);
-                    let q = s / 120.0;
-                    let fog = 1.0 / (1.0 + q + 0.5 * q * q);
-                    let base = [236.0, 240.0, 248.0];
-                    c = [0.0; 3];
-                    for k in 0..3 {
-                        c[k] = fog * base[k] * snow_light * tex + (1.0 - fog) * sky_low[k];
-                    }
-                    depth[i] = s as f32;
-                } else {
-                    c = sky_low;
-                    depth[i] = f32::INFINITY;
-                }
-            } else {
-                let el = (r[2] / (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt()).clamp(0.0, 1.0);
-                c = [0.0; 3];
-                for k in 0..3 {
-                    c[k] = sky_low[k] + (sky_top[k] - sky_low[k]) * el.sqrt();
-                }
-                depth[i] = f32::INFINITY;
-            }
-            img.rgb[i] = [
-                (c[0] * ex).clamp(0.0, 255.0) as u8,
-                (c[1] * ex).clamp(0.0, 255.0) as u8,
-                (c[2] * ex).clamp(0.0, 255.0) as u8,
-            ];
-        }
+    /// The pixels as one byte slice, `r g b r g b ...`.
+    pub fn bytes(&self) -> &[u8] {
+        self.rgb.as_flattened()
     }
-    let lit = |base: [f64; 3]| {
-        let f = 0.6 + 0.4 * ((1.0 - oc) * se.max(0.0) + oc * 0.7);
-        [base[0] * f * ex, base[1] * f * ex, base[2] * f * ex]
-    };
-    // trees: a dark cone on a trunk, as two quads facing the camera
-    for tr in &scene.trees {
-        let z0 = scene.ground(tr[0]);
-        let green = lit([30.0, 70.0, 35.0]);
+}
+
+/// A hash of a grid square in [0, 1].
+#[inline(always)]
+fn hash2(ix: i32, iy: i32) -> f64 {
+    let mut z = (ix as u32).wrapping_mul(0x9E37_79B1) ^ (iy as u32).wrapping_mul(0x85EB_CA77);
+    z = (z ^ (z >> 15)).wrapping_mul(0xC2B2_AE3D);
+    ((z ^ (z >> 13)) & 0xFFFF) as f64 * (1.0 / 65535.0)
+}
+
+/// The renderer with its depth buffer (reused between frames: once grown to the image's size,
+/// rendering allocates nothing).
+#[derive(Debug, Clone, Default)]
+pub struct Renderer {
+    depth: Vec<f32>,
+    fog: Vec<f64>,
+    scratch: RowScratch,
+}
+
+/// Steps of the sky's colour table over the sine of the elevation.
+const SKY_STEPS: usize = 1024;
+
+/// Steps of the fog table per metre of depth, and its length (to 512 m).
+const FOG_STEPS_PER_M: f64 = 4.0;
+const FOG_LEN: usize = 2048;
+
+impl Renderer {
+    /// A renderer.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Renders the camera's view of the scene into `img`; `seed` draws the frame's noise.
+    pub fn render(
+        &mut self,
+        cam: &Camera,
+        scene: &Scene,
+        light: &Light,
+        seed: u64,
+        img: &mut Image,
+    ) {
+        self.render_with(cam, scene, light, seed, &[], img);
+    }
+
+    /// Renders the scene and the `extra` quads (the robot, in the chase view).
+    pub fn render_with(
+        &mut self,
+        cam: &Camera,
+        scene: &Scene,
+        light: &Light,
+        seed: u64,
+        extra: &[Quad],
+        img: &mut Image,
+    ) {
+        let (w, h) = (cam.width, cam.height);
+        img.width = w;
+        img.height = h;
+        img.rgb.resize(w * h, [0; 3]);
+        self.depth.resize(w * h, f32::INFINITY);
+        let p = cam.pose.position;
+        let g = &scene.ground;
+        let [pa, bx, by] = g.plane;
+        // the camera's height below the plane (negative above it): the plane along the ray
+        // r is hit at s = h0 / (n . r), n = (-b_x, -b_y, 1)
+        let h0 = pa + bx * p[0] + by * p[1] - p[2];
+        let half_px = 0.5 / cam.focal;
+        let lod = g.levels.first().map_or(0.0, |l| 2.0 / (cam.focal * l.cell));
+        let (se, ce) = light.sun_elevation_deg.to_radians().sin_cos();
+        let (sa, ca) = light.sun_azimuth_deg.to_radians().sin_cos();
+        let sun = [ce * ca, ce * sa, se];
+        let oc = light.overcast.clamp(0.0, 1.0);
+        let ex = light.exposure;
+        let sky_top = [70.0 + 120.0 * oc, 120.0 + 80.0 * oc, 210.0 - 10.0 * oc];
+        let sky_low = [200.0 + 30.0 * oc, 215.0 + 20.0 * oc, 235.0];
+        // the sky's gradient against the square root of the elevation's sine, in SKY_STEPS
+        let mut sky = [[0u8; 3]; SKY_STEPS + 1];
+        for (k, c) in sky.iter_mut().enumerate() {
+            let e = (k as f64 / SKY_STEPS as f64).sqrt();
+            for j in 0..3 {
+                c[j] = ((sky_low[j] + (sky_top[j] - sky_low[j]) * e) * ex).clamp(0.0, 255.0) as u8;
+            }
+        }
+        let horizon = [
+            (sky_low[0] * ex).clamp(0.0, 255.0) as u8,
+            (sky_low[1] * ex).clamp(0.0, 255.0) as u8,
+            (sky_low[2] * ex).clamp(0.0, 255.0) as u8,
+        ];
+        let base = [236.0 * ex, 240.0 * ex, 248.0 * ex];
+        // the plane's normal factor, and the light's constant and diffuse parts
+        let gp2 = bx * bx + by * by;
+        let np2 = 1.0 / (1.0 + gp2);
+        let np = np2.sqrt();
+        let (l0, l1) = (0.55 + 0.45 * oc * 0.8, 0.45 * (1.0 - oc));
+        // fog against depth s: 1 / (1 + q + q^2 / 2), q = s / 120 m
+        let fog_lut = &mut self.fog;
+        if fog_lut.len() != FOG_LEN {
+            fog_lut.clear();
+            fog_lut.extend((0..FOG_LEN).map(|k| {
+                let q = (k as f64 + 0.5) / FOG_STEPS_PER_M / 120.0;
+                1.0 / (1.0 + q + 0.5 * q * q)
+            }));
+        }
+        let haze = [sky_low[0] * ex, sky_low[1] * ex, sky_low[2] * ex];
+        // the ray is linear in the column: one addition a pixel
+        let r0 = cam.ray(0.5, 0.5);
+        let du = {
+            let a = cam.ray(1.5, 0.5);
+            [a[0] - r0[0], a[1] - r0[1], a[2] - r0[2]]
+        };
+        let dv = {
+            let a = cam.ray(0.5, 1.5);
+            [a[0] - r0[0], a[1] - r0[1], a[2] - r0[2]]
+        };
+        let bg = Background {
+            p,
+            plane: [bx, by],
+            h0,
+            half_px,
+            lod,
+            sun,
+            gp2,
+            np,
+            np2,
+            light: [l0, l1],
+            base,
+            haze,
+            sky,
+            horizon,
+            r0,
+            du,
+            dv,
+        };
+        if g.levels.is_empty() {
+            bg.rows::<false>(
+                g,
+                &self.fog,
+                w,
+                h,
+                &mut img.rgb,
+                &mut self.depth,
+                &mut self.scratch,
+            );
+        } else {
+            bg.rows::<true>(
+                g,
+                &self.fog,
+                w,
+                h,
+                &mut img.rgb,
+                &mut self.depth,
+                &mut self.scratch,
+            );
+        }
+        let depth = &mut self.depth;
+        let lit = |base: [f64; 3]| {
+            let f = 0.6 + 0.4 * ((1.0 - oc) * se.max(0.0) + oc * 0.7);
+            [base[0] * f * ex, base[1] * f * ex, base[2] * f * ex]
+        };
+        // trees: a dark cone on a trunk, as two quads facing the camera
         let (sy, cy) = cam.pose.heading.sin_cos();
         let side = [-sy, cy];
-        let half = 0.35 * tr[2];
-        let quad = [
-            [
-                tr[0] - side[0] * half,
-                tr[1] - side[1] * half,
-                z0 + 0.3 * tr[2],
-            ],
-            [
-                tr[0] + side[0] * half,
-                tr[1] + side[1] * half,
-                z0 + 0.3 * tr[2],
-            ],
-            [tr[0] + side[0] * 0.05, tr[1] + side[1] * 0.05, z0 + tr[2]],
-            [tr[0] - side[0] * 0.05, tr[1] - side[1] * 0.05, z0 + tr[2]],
-        ];
-        fill_quad(cam, &quad, green, img, depth);
-        let trunk = [
-            [tr[0] - side[0] * 0.1, tr[1] - side[1] * 0.1, z0],
-            [tr[0] + side[0] * 0.1, tr[1] + side[1] * 0.1, z0],
-            [
-                tr[0] + side[0] * 0.1,
-                tr[1] + side[1] * 0.1,
-                z0 + 0.3 * tr[2],
-            ],
-            [
-                tr[0] - side[0] * 0.1,
-                tr[1] - side[1] * 0.1,
-                z0 + 0.3 * tr[2],
-            ],
-        ];
-        fill_quad(cam, &trunk, lit([70.0, 50.0, 35.0]), img, depth);
-    }
-    // markers: orange boxes, and tall thin dark-blue figures
-    for (m, orange) in &scene.markers {
-        let z0 = scene.ground(m[0]);
-        let (wd, ht, col) = if *orange {
-            (0.5, 0.5, [230.0, 120.0, 20.0])
-        } else {
-            (0.25, 1.5, [25.0, 35.0, 110.0])
-        };
-        let quad = [
-            [m[0], m[1] - 0.5 * wd, z0],
-            [m[0], m[1] + 0.5 * wd, z0],
-            [m[0], m[1] + 0.5 * wd, z0 + ht],
-            [m[0], m[1] - 0.5 * wd, z0 + ht],
-        ];
-        fill_quad(cam, &quad, lit(col), img, depth);
-    }
-    // the gates: a fence panel facing uphill, between two poles
-    for f in &scene.fences {
-        let z0 = scene.ground(f.x);
-        let col = if f.blue {
-            [25.0, 70.0, 210.0]
-        } else {
-            [215.0, 35.0, 35.0]
-        };
-        let (hw, hh) = (0.5 * scene.fence[0], scene.fence[1]);
-        let panel = [
-            [f.x, f.y - hw, z0 + 0.02],
-            [f.x, f.y + hw, z0 + 0.02],
-            [f.x, f.y + hw, z0 + 0.02 + hh],
-            [f.x, f.y - hw, z0 + 0.02 + hh],
-        ];
-        fill_quad(cam, &panel, lit(col), img, depth);
-        for s in [-1.0, 1.0] {
-            let y = f.y + s * hw;
-            let pole = [
-                [f.x, y - 0.015, z0],
-                [f.x, y + 0.015, z0],
-                [f.x, y + 0.015, z0 + scene.pole_height],
-                [f.x, y - 0.015, z0 + scene.pole_height],
+        for tr in &scene.trees {
+            let z0 = g.height(tr[0], tr[1]);
+            let half = 0.35 * tr[2];
+            let crown = [
+                [
+                    tr[0] - side[0] * half,
+                    tr[1] - side[1] * half,
+                    z0 + 0.3 * tr[2],
+                ],
+                [
+                    tr[0] + side[0] * half,
+                    tr[1] + side[1] * half,
+                    z0 + 0.3 * tr[2],
+                ],
+                [tr[0] + side[0] * 0.05, tr[1] + side[1] * 0.05, z0 + tr[2]],
+                [tr[0] - side[0] * 0.05, tr[1] - side[1] * 0.05, z0 + tr[2]],
             ];
-            fill_quad(cam, &pole, lit(col), img, depth);
+            fill_quad(cam, &crown, lit([30.0, 70.0, 35.0]), img, depth);
+            let trunk = [
+                [tr[0] - side[0] * 0.1, tr[1] - side[1] * 0.1, z0],
+                [tr[0] + side[0] * 0.1, tr[1] + side[1] * 0.1, z0],
+                [
+                    tr[0] + side[0] * 0.1,
+                    tr[1] + side[1] * 0.1,
+                    z0 + 0.3 * tr[2],
+                ],
+                [
+                    tr[0] - side[0] * 0.1,
+                    tr[1] - side[1] * 0.1,
+                    z0 + 0.3 * tr[2],
+                ],
+            ];
+            fill_quad(cam, &trunk, lit([70.0, 50.0, 35.0]), img, depth);
         }
-    }
-    if light.noise > 0.0 {
-        // uniform noise of the given standard deviation, from a xorshift stream
-        let mut x = seed ^ 0xA11C_E5EE_D5EE_D001;
-        let amp = light.noise * 12f64.sqrt();
-        for px in img.rgb.iter_mut() {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            let n = amp * ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
-            for c in px.iter_mut() {
-                *c = (*c as f64 + n).clamp(0.0, 255.0) as u8;
+        // markers: orange boxes, and tall thin dark-blue figures
+        for (m, orange) in &scene.markers {
+            let z0 = g.height(m[0], m[1]);
+            let (wd, ht, col) = if *orange {
+                (0.5, 0.5, [230.0, 120.0, 20.0])
+            } else {
+                (0.25, 1.5, [25.0, 35.0, 110.0])
+            };
+            let quad = [
+                [m[0], m[1] - 0.5 * wd, z0],
+                [m[0], m[1] + 0.5 * wd, z0],
+                [m[0], m[1] + 0.5 * wd, z0 + ht],
+                [m[0], m[1] - 0.5 * wd, z0 + ht],
+            ];
+            fill_quad(cam, &quad, lit(col), img, depth);
+        }
+        // the gates: a fence panel facing uphill, between two poles
+        for f in &scene.fences {
+            let z0 = g.height(f.x, f.y);
+            let col = if f.blue {
+                [25.0, 70.0, 210.0]
+            } else {
+                [215.0, 35.0, 35.0]
+            };
+            let (hw, hh) = (0.5 * scene.fence[0], scene.fence[1]);
+            let panel = [
+                [f.x, f.y - hw, z0 + 0.02],
+                [f.x, f.y + hw, z0 + 0.02],
+                [f.x, f.y + hw, z0 + 0.02 + hh],
+                [f.x, f.y - hw, z0 + 0.02 + hh],
+            ];
+            fill_quad(cam, &panel, lit(col), img, depth);
+            for s in [-1.0, 1.0] {
+                let y = f.y + s * hw;
+                let pole = [
+                    [f.x, y - 0.015, z0],
+                    [f.x, y + 0.015, z0],
+                    [f.x, y + 0.015, z0 + scene.pole_height],
+                    [f.x, y - 0.015, z0 + scene.pole_height],
+                ];
+                fill_quad(cam, &pole, lit(col), img, depth);
+            }
+        }
+        for q in extra {
+            fill_quad(cam, &q.corners, lit(q.color), img, depth);
+        }
+        if light.noise > 0.0 {
+            // uniform noise of the given standard deviation in each channel, from a hash of the
+            // pixel's index and the seed
+            let k = (light.noise * 12f64.sqrt() * 256.0).min(1e6) as i32;
+            let s32 = (seed ^ (seed >> 32)) as u32;
+            // one hash draws four pixels' noise; the noise is the same in the three channels
+            // (a luminance noise, which leaves the hue of dark colours alone)
+            let mut quads = img.rgb.chunks_exact_mut(4);
+            let add = |px: &mut [u8; 3], b: u32| {
+                let b = (b & 0xFF) as i32 - 128;
+                let n = ((b * k) >> 16).clamp(-128, 127) as i8;
+                for ch in px.iter_mut() {
+                    *ch = ch.saturating_add_signed(n);
+                }
+            };
+            let hash = |i: u32| {
+                let mut x = i.wrapping_mul(0x9E37_79B1) ^ s32;
+                x ^= x >> 16;
+                x = x.wrapping_mul(0x85EB_CA6B);
+                x ^= x >> 13;
+                x = x.wrapping_mul(0xC2B2_AE35);
+                x ^ (x >> 16)
+            };
+            let mut n = 0u32;
+            for q in &mut quads {
+                let x = hash(n);
+                n += 1;
+                for (j, px) in q.iter_mut().enumerate() {
+                    add(px, x >> (8 * j));
+                }
+            }
+            let x = hash(n);
+            for (j, px) in quads.into_remainder().iter_mut().enumerate() {
+                add(px, x >> (8 * j));
             }
         }
     }
+}
+
+/// What the background pass (snow and sky) needs of the frame.
+struct Background {
+    p: [f64; 3],
+    plane: [f64; 2],
+    h0: f64,
+    half_px: f64,
+    lod: f64,
+    sun: [f64; 3],
+    gp2: f64,
+    np: f64,
+    np2: f64,
+    light: [f64; 2],
+    base: [f64; 3],
+    haze: [f64; 3],
+    sky: [[u8; 3]; SKY_STEPS + 1],
+    horizon: [u8; 3],
+    r0: [f64; 3],
+    du: [f64; 3],
+    dv: [f64; 3],
+}
+
+impl Background {
+    /// Snow (a ray cast on the reference plane, refined on the heightfield when `GRID`) and
+    /// sky, row by row in three passes: the plane's hits, the heightfield there, the colours.
+    #[allow(clippy::too_many_arguments)]
+    fn rows<const GRID: bool>(
+        &self,
+        g: &Ground,
+        fog_lut: &[f64],
+        w: usize,
+        h: usize,
+        rgb: &mut [[u8; 3]],
+        depth: &mut [f32],
+        scratch: &mut RowScratch,
+    ) {
+        let Self {
+            p,
+            plane: [bx, by],
+            h0,
+            half_px,
+            lod,
+            sun,
+            gp2,
+            np,
+            np2,
+            light: [l0, l1],
+            base,
+            haze,
+            sky,
+            horizon,
+            r0,
+            du,
+            dv,
+        } = *self;
+        scratch.resize(w);
+        let RowScratch {
+            s: ss,
+            x: xs,
+            y: ys,
+            gx: gxs,
+            gy: gys,
+        } = scratch;
+        for v in 0..h {
+            let rv = [
+                r0[0] + v as f64 * dv[0],
+                r0[1] + v as f64 * dv[1],
+                r0[2] + v as f64 * dv[2],
+            ];
+            // the plane along each ray of the row (rays are linear in the column)
+            for u in 0..w {
+                let uf = u as f64;
+                let r = [rv[0] + uf * du[0], rv[1] + uf * du[1], rv[2] + uf * du[2]];
+                let den = r[2] - bx * r[0] - by * r[1];
+                let s = if den < -1e-9 { h0 / den } else { -1.0 };
+                ss[u] = s;
+                xs[u] = p[0] + s * r[0];
+                ys[u] = p[1] + s * r[1];
+            }
+            // the heightfield's height and slope at the hits; where it stands off the plane by
+            // more than half a pixel, Newton along the ray
+            if GRID {
+                for u in 0..w {
+                    let s = ss[u];
+                    if s <= 0.0 {
+                        gxs[u] = 0.0;
+                        gys[u] = 0.0;
+                        continue;
+                    }
+                    // the grid whose cell matches the pixel's footprint on the snow (about
+                    // twice its width across, for the grazing view): the ratio's exponent
+                    let level = ((s * lod).to_bits() >> 52).saturating_sub(1023) as usize;
+                    let (d, dx, dy) = g.deviation_at(level, xs[u], ys[u]);
+                    if d.abs() > s * half_px {
+                        let uf = u as f64;
+                        let r = [rv[0] + uf * du[0], rv[1] + uf * du[1], rv[2] + uf * du[2]];
+                        let den = r[2] - bx * r[0] - by * r[1];
+                        let (s, x, y, _, dx, dy) = refine(g, level, p, r, den, h0, half_px, s);
+                        (ss[u], xs[u], ys[u], gxs[u], gys[u]) = (s, x, y, dx, dy);
+                    } else {
+                        gxs[u] = dx;
+                        gys[u] = dy;
+                    }
+                }
+            }
+            let row = &mut rgb[v * w..(v + 1) * w];
+            let drow = &mut depth[v * w..(v + 1) * w];
+            for u in 0..w {
+                let s = ss[u];
+                if s > 0.0 {
+                    // Lambert shading from the surface's normal (-G, 1) / |(-G, 1)|, with
+                    // G = G_plane + dG; 1/|(-G, 1)| to second order in |G|^2 - |G_plane|^2
+                    let (dx, dy) = if GRID { (gxs[u], gys[u]) } else { (0.0, 0.0) };
+                    let (sgx, sgy) = (bx + dx, by + dy);
+                    let dn = sgx * sgx + sgy * sgy - gp2;
+                    let norm = np * (1.0 - dn * np2 * (0.5 - 0.375 * dn * np2));
+                    let diffuse = ((sun[2] - sun[0] * sgx - sun[1] * sgy) * norm).max(0.0);
+                    let lum = l0 + l1 * diffuse;
+                    // the snow's grain: a value per 25 cm square (the offset makes the
+                    // truncation a floor on the slope)
+                    let tex =
+                        0.96 + 0.06 * hash2((xs[u] * 4.0 + 1e6) as i32, (ys[u] * 4.0 + 1e6) as i32);
+                    let fog = fog_lut[((s * FOG_STEPS_PER_M) as usize).min(FOG_LEN - 1)];
+                    let k = fog * lum * tex;
+                    let f1 = 1.0 - fog;
+                    row[u] = [
+                        (base[0] * k + f1 * haze[0]) as u8,
+                        (base[1] * k + f1 * haze[1]) as u8,
+                        (base[2] * k + f1 * haze[2]) as u8,
+                    ];
+                    drow[u] = s as f32;
+                } else {
+                    drow[u] = f32::INFINITY;
+                    let uf = u as f64;
+                    let r = [rv[0] + uf * du[0], rv[1] + uf * du[1], rv[2] + uf * du[2]];
+                    row[u] = if r[2] <= 0.0 {
+                        horizon
+                    } else {
+                        let rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+                        let el = r[2] / rr.sqrt();
+                        sky[((el * SKY_STEPS as f64) as usize).min(SKY_STEPS)]
+                    };
+                }
+            }
+        }
+    }
+}
+
+/// One row's ray hits, reused between rows and frames.
+#[derive(Debug, Clone, Default)]
+struct RowScratch {
+    s: Vec<f64>,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    gx: Vec<f64>,
+    gy: Vec<f64>,
+}
+
+impl RowScratch {
+    fn resize(&mut self, w: usize) {
+        for v in [
+            &mut self.s,
+            &mut self.x,
+            &mut self.y,
+            &mut self.gx,
+            &mut self.gy,
+        ] {
+            v.resize(w, 0.0);
+        }
+    }
+}
+
+/// Newton along the ray `p + s r` on `f(s) = p_z + s r_z - H(p + s r)` from the plane's hit
+/// `s` (the heightfield is off the plane by more than half a pixel there): the hit's `s`, its
+/// `x, y`, and the height above the plane with its gradient there.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn refine(
+    g: &Ground,
+    level: usize,
+    p: [f64; 3],
+    r: [f64; 3],
+    den: f64,
+    h0: f64,
+    half_px: f64,
+    mut s: f64,
+) -> (f64, f64, f64, f64, f64, f64) {
+    let (mut gx, mut gy) = (p[0] + s * r[0], p[1] + s * r[1]);
+    let (mut d, mut dx, mut dy) = g.deviation_at(level, gx, gy);
+    for _ in 0..4 {
+        let fp = den - (dx * r[0] + dy * r[1]);
+        if fp > -1e-9 {
+            break;
+        }
+        let step = (s * den - h0 - d) / fp;
+        s -= step;
+        gx = p[0] + s * r[0];
+        gy = p[1] + s * r[1];
+        (d, dx, dy) = g.deviation_at(level, gx, gy);
+        if step.abs() < 0.1 * s * half_px {
+            break;
+        }
+    }
+    (s, gx, gy, d, dx, dy)
 }
 
 /// Fills a planar convex quad (world corners) with a flat colour, depth-tested.

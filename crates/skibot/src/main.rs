@@ -120,7 +120,8 @@ enum ScenarioCommand {
 
 #[derive(Subcommand)]
 enum VisionCommand {
-    /// Run a scenario with vision perception and write every n-th camera frame as PNG.
+    /// Run a scenario with vision perception and write every n-th camera frame as PNG
+    /// (camera_NNNNN.png; with --chase also the chase view, chase_NNNNN.png).
     Render {
         /// Scenario file (TOML); omit for the built-in default.
         scenario: Option<PathBuf>,
@@ -133,9 +134,22 @@ enum VisionCommand {
         /// Stop after this many simulated seconds.
         #[arg(long, default_value_t = 30.0)]
         seconds: f64,
+        /// Draw the detections into the camera frames.
+        #[arg(long)]
+        annotate: bool,
+        /// Also write the chase view (the paper's environment camera, fig. 11).
+        #[arg(long)]
+        chase: bool,
+        /// Keep the scenario's perception (the frames are rendered, not used) instead of
+        /// switching it to vision.
+        #[arg(long)]
+        geometric: bool,
     },
     /// Score the detector on rendered frames against the ground truth.
     Eval {
+        /// Scenario file (TOML) whose terrain, camera, detector and renderer settings are
+        /// used; omit for the built-in default.
+        scenario: Option<PathBuf>,
         /// Frames to render.
         #[arg(long, default_value_t = 1000)]
         frames: usize,
@@ -328,14 +342,31 @@ fn run(
     };
     let started = Instant::now();
     let log_path = out.join("log.csv");
+    let frames_dir = out.join("frames");
+    if s.render.keep_every > 0 || s.render.chase_every > 0 {
+        std::fs::create_dir_all(&frames_dir)
+            .with_context(|| format!("creating {}", frames_dir.display()))?;
+    }
+    let mut save = |kind: skibot_sim::FrameKind, n: u64, img: &skibot_vision::Image| {
+        save_png(&frames_dir, kind, n, img)
+    };
     let summary = if no_log {
-        sim.run::<std::fs::File>(None, |t| bar.set_position((t * 1000.0) as u64))?
+        sim.run_with_frames::<std::fs::File>(
+            None,
+            |t| bar.set_position((t * 1000.0) as u64),
+            &mut save,
+        )
+        .with_context(|| format!("writing frames to {}", frames_dir.display()))?
     } else {
         let f = std::fs::File::create(&log_path)
             .with_context(|| format!("creating {}", log_path.display()))?;
         let mut w = BufWriter::with_capacity(1 << 20, f);
-        sim.run(Some(&mut w), |t| bar.set_position((t * 1000.0) as u64))
-            .with_context(|| format!("writing {}", log_path.display()))?
+        sim.run_with_frames(
+            Some(&mut w),
+            |t| bar.set_position((t * 1000.0) as u64),
+            &mut save,
+        )
+        .with_context(|| format!("writing {} or frames", log_path.display()))?
     };
     let wall = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
@@ -396,6 +427,26 @@ fn run(
     Ok(Ok(()))
 }
 
+/// Writes one kept frame as `DIR/<kind>_<n>.png`.
+fn save_png(
+    dir: &Path,
+    kind: skibot_sim::FrameKind,
+    n: u64,
+    img: &skibot_vision::Image,
+) -> std::io::Result<()> {
+    let path = dir.join(format!("{}_{n:05}.png", kind.name()));
+    let f = std::io::BufWriter::new(std::fs::File::create(&path)?);
+    let enc = image::codecs::png::PngEncoder::new(f);
+    image::ImageEncoder::write_image(
+        enc,
+        img.bytes(),
+        img.width as u32,
+        img.height as u32,
+        image::ColorType::Rgb8,
+    )
+    .map_err(|e| std::io::Error::other(format!("{}: {e}", path.display())))
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: Result<std::result::Result<(), Invalid>> = match cli.command {
@@ -450,12 +501,23 @@ fn main() -> ExitCode {
                 out,
                 every,
                 seconds,
+                annotate,
+                chase,
+                geometric,
             } => (|| {
                 let (mut s, dir, name) = match load(scenario.as_deref()) {
                     Ok(v) => v,
                     Err(e) => return Ok(Err(e)),
                 };
-                s.perception.source = skibot_sim::PerceptionSource::Vision;
+                if !geometric {
+                    s.perception.source = skibot_sim::PerceptionSource::Vision;
+                }
+                s.render.keep_every = every.max(1);
+                s.render.annotate = annotate;
+                if chase {
+                    s.render.chase_every = every.max(1);
+                }
+                s.sim.duration_s = seconds;
                 s.resolve();
                 let terrain = match s.validate(&dir, &name) {
                     Ok(t) => t,
@@ -464,33 +526,45 @@ fn main() -> ExitCode {
                 std::fs::create_dir_all(&out)
                     .with_context(|| format!("creating {}", out.display()))?;
                 let mut sim = Simulation::new(&s, terrain);
-                let (mut last, mut written) = (0, 0);
-                while sim.plant.state.t < seconds && sim.outcome().is_none() {
-                    sim.step()?;
-                    if let Some((frame, img)) = sim.camera_frame() {
-                        if frame != last && frame % every.max(1) == 0 {
-                            let buf: Vec<u8> = img.rgb.iter().flatten().copied().collect();
-                            let path = out.join(format!("frame{frame:05}.png"));
-                            image::save_buffer(
-                                &path,
-                                &buf,
-                                img.width as u32,
-                                img.height as u32,
-                                image::ColorType::Rgb8,
-                            )
-                            .with_context(|| format!("writing {}", path.display()))?;
-                            written += 1;
-                        }
-                        last = frame;
-                    }
-                }
+                let mut written = 0;
+                sim.run_with_frames::<std::fs::File>(
+                    None,
+                    |_| {},
+                    |kind, n, img| {
+                        written += 1;
+                        save_png(&out, kind, n, img)
+                    },
+                )
+                .with_context(|| format!("writing frames to {}", out.display()))?;
                 println!("{written} frames written to {}", out.display());
                 Ok(Ok(()))
             })(),
-            VisionCommand::Eval { frames, seed } => (|| {
+            VisionCommand::Eval {
+                scenario,
+                frames,
+                seed,
+            } => (|| {
+                let (mut s, dir, name) = match load(scenario.as_deref()) {
+                    Ok(v) => v,
+                    Err(e) => return Ok(Err(e)),
+                };
+                s.seed = seed;
+                s.resolve();
+                let terrain = match s.validate(&dir, &name) {
+                    Ok(t) => t,
+                    Err(e) => return Ok(Err(report(&e))),
+                };
+                // the scenario's own snow surface, continued as its plane past its end
+                let ground = skibot_vision::Ground::sampled(
+                    terrain.extent,
+                    s.render.ground_cell_m,
+                    |x, y| terrain.height(x, y),
+                );
                 let r = skibot_vision::eval::evaluate(
-                    &skibot_vision::CameraParams::default(),
-                    &skibot_vision::DetectorParams::default(),
+                    &s.camera,
+                    &s.detector,
+                    ground,
+                    &s.render,
                     frames,
                     seed,
                 );

@@ -256,10 +256,13 @@ fn vision_renders_frames_and_detects_fences_in_them() {
         "30",
         "--seconds",
         "3",
+        "--chase",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let first = out.join("frame00030.png");
+    let first = out.join("camera_00030.png");
     assert!(first.exists());
+    assert!(out.join("chase_00030.png").exists());
+    assert!(out.join("chase_00090.png").exists());
     let o = skibot(&["vision", "detect", first.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -272,4 +275,38 @@ fn vision_renders_frames_and_detects_fences_in_them() {
     assert!(o.status.success());
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(r["frames"], 20);
+    // a run keeps every n-th camera and chase frame in its directory, with geometric
+    // perception too
+    let run = d.join("run");
+    let o = skibot(&[
+        "run",
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+        "--no-figures",
+        "--no-log",
+        "--set",
+        "render.keep_every=150",
+        "--set",
+        "render.chase_every=300",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let frames = run.join("frames");
+    assert!(frames.join("camera_00150.png").exists());
+    assert!(frames.join("camera_00300.png").exists());
+    assert!(frames.join("chase_00300.png").exists());
+    assert!(!frames.join("chase_00150.png").exists());
+    let img = image::open(frames.join("camera_00150.png")).unwrap();
+    assert_eq!((img.width(), img.height()), (320, 200));
+    // a bad renderer setting is refused, naming the field
+    let o = skibot(&[
+        "run",
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+        "--set",
+        "render.ground_cell_m=-1",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("render.ground_cell_m"));
 }
