@@ -251,6 +251,11 @@ impl Simulation {
             .map(|v| (v.frame, &v.image))
     }
 
+    /// The robot camera's true pose now (the world's, not what the robot knows).
+    pub fn camera_pose(&self) -> skibot_vision::Pose {
+        Vision::camera_pose(&self.scenario, &self.plant)
+    }
+
     /// The detections in the last camera frame, when perception is vision.
     pub fn detections(&self) -> &[skibot_vision::Detection] {
         self.vision.as_ref().map_or(&[], |v| &v.detections)

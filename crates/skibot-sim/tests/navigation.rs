@@ -116,3 +116,83 @@ fn the_default_course_passes_with_vision_perception() {
     assert_eq!(sum.outcome, Outcome::Finished);
     assert_eq!(sum.gates_passed, 4);
 }
+
+#[test]
+fn vision_sees_with_the_robots_own_roll_and_reports_lost_gates_as_the_paper_does() {
+    let mut s = Scenario::from_toml("[perception]\nsource = \"vision\"\n", "vision").unwrap();
+    s.resolve();
+    let terrain = s.validate(Path::new("."), "test").expect("valid");
+    let mut sim = Simulation::new(&s, terrain);
+    let (mut n, mut err2, mut worst) = (0usize, 0.0, 0.0f64);
+    let (mut lost, mut tracked) = (0usize, 0usize);
+    while sim.outcome().is_none() {
+        let r = *sim.step().expect("steps");
+        if r.tick % 100 == 0 {
+            // the detector's expected image roll, theta + q3 + psi from the lower level's
+            // report, against the camera's true roll
+            let l = sim.lower_state();
+            let e = l.theta + l.torso + l.psi - sim.camera_pose().roll;
+            n += 1;
+            err2 += e * e;
+            worst = worst.max(e.abs());
+            let t = r.perception.target;
+            if t.confidence == 0.0 {
+                assert_eq!(t.bearing, 0.0);
+                assert_eq!(t.distance, s.tracker.max_distance_m);
+                lost += 1;
+            } else {
+                assert!(
+                    t.distance > 0.0 && t.distance <= s.perception.range_m,
+                    "{t:?}"
+                );
+                tracked += 1;
+            }
+        }
+    }
+    let rms = (err2 / n as f64).sqrt();
+    println!(
+        "roll error rms {:.2} deg, worst {:.2} deg; target tracked {tracked}, lost {lost}",
+        rms.to_degrees(),
+        worst.to_degrees()
+    );
+    assert!(rms < 1.5f64.to_radians(), "rms {}", rms.to_degrees());
+    assert!(tracked > lost, "{tracked} {lost}");
+    assert!(lost > 0);
+}
+
+#[test]
+fn kept_frames_are_the_same_for_the_same_seed() {
+    let s = Scenario::from_toml(
+        "[perception]\nsource = \"vision\"\n[render]\nkeep_every = 60\nchase_every = 90\n[sim]\nduration_s = 6.0\n",
+        "frames",
+    )
+    .unwrap();
+    let frames = |s: &Scenario| {
+        let mut s = s.clone();
+        s.resolve();
+        let terrain = s.validate(Path::new("."), "test").expect("valid");
+        let mut sim = Simulation::new(&s, terrain);
+        let mut out = Vec::new();
+        sim.run_with_frames::<Vec<u8>>(
+            None,
+            |_| {},
+            |kind, n, img| {
+                out.push((kind, n, img.rgb.clone()));
+                Ok(())
+            },
+        )
+        .expect("runs");
+        out
+    };
+    let a = frames(&s);
+    assert_eq!(
+        a.len(),
+        3 + 2,
+        "{:?}",
+        a.iter().map(|f| (f.0, f.1)).collect::<Vec<_>>()
+    );
+    assert_eq!(a, frames(&s));
+    let mut other = s.clone();
+    other.seed = 2;
+    assert_ne!(a, frames(&other));
+}

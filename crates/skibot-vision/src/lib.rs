@@ -187,3 +187,153 @@ mod eval_tests {
         assert!(r.distance_error_median < 0.1, "{r:?}");
     }
 }
+
+#[cfg(test)]
+mod heightfield_tests {
+    use super::*;
+
+    /// A slope with a 40 cm hump and centimetre waves on a 5 cm grid.
+    fn hump(x: f64, y: f64) -> f64 {
+        let tan = 7f64.to_radians().tan();
+        let r2 = (x - 14.0).powi(2) + (y - 1.0).powi(2);
+        -tan * x + 0.4 * (-r2 / 4.0).exp() + 0.01 * (1.7 * x).sin() * (1.1 * y).cos()
+    }
+
+    #[test]
+    fn the_snow_is_where_a_ray_march_on_the_heightfield_finds_it() {
+        let ground = Ground::sampled([0.0, 40.0, -10.0, 10.0], 0.05, hump);
+        // the grid's own surface (bilinear between its points) is what the renderer draws
+        let tan = 7f64.to_radians().tan();
+        let scene = Scene::new(ground.clone(), vec![]);
+        let pose = Pose {
+            position: [5.0, 0.3, -tan * 5.0 + 0.9],
+            heading: 0.1,
+            pitch: 8f64.to_radians(),
+            roll: 0.2,
+        };
+        let cam = Camera::new(&CameraParams::default(), pose);
+        let mut img = Image::new(320, 200);
+        let mut r = Renderer::new();
+        r.render(&cam, &scene, &Light::default(), 1, &mut img);
+        let (mut checked, mut refined, mut worst) = (0, 0, 0.0f64);
+        for v in (100..200).step_by(7) {
+            for u in (0..320).step_by(11) {
+                let ray = cam.ray(u as f64 + 0.5, v as f64 + 0.5);
+                // march in 1 cm steps to the first point below the surface, then bisect
+                let below = |s: f64| {
+                    let p = cam.pose.position;
+                    p[2] + s * ray[2] < ground.height(p[0] + s * ray[0], p[1] + s * ray[1])
+                };
+                let mut s = 0.05;
+                while s < 60.0 && !below(s) {
+                    s += 0.01;
+                }
+                if s >= 60.0 {
+                    continue;
+                }
+                let (mut lo, mut hi) = (s - 0.01, s);
+                for _ in 0..30 {
+                    let m = 0.5 * (lo + hi);
+                    if below(m) {
+                        hi = m;
+                    } else {
+                        lo = m;
+                    }
+                }
+                let got = r.depth()[v * 320 + u] as f64;
+                // the renderer's hit lies on the surface to within half a pixel of the image
+                // (it refines on the heightfield only where the plane's hit is farther off),
+                // and its depth is the march's where it refined
+                let p = cam.pose.position;
+                let hit = [
+                    p[0] + got * ray[0],
+                    p[1] + got * ray[1],
+                    p[2] + got * ray[2],
+                ];
+                let off_px = (hit[2] - ground.height(hit[0], hit[1])).abs() * cam.focal / got;
+                worst = worst.max(off_px);
+                assert!(
+                    off_px < 0.55,
+                    "pixel ({u}, {v}): {off_px} px off the surface"
+                );
+                if (ground.height(hit[0], hit[1]) - (-tan * hit[0])).abs() > got / cam.focal {
+                    assert!(
+                        (got - hi).abs() < 0.02 + 0.01 * hi,
+                        "pixel ({u}, {v}): {got} vs {hi}"
+                    );
+                    refined += 1;
+                }
+                checked += 1;
+            }
+        }
+        println!("{checked} pixels ({refined} on the hump), worst {worst:.2} px off the surface");
+        assert!(checked > 300);
+        assert!(refined > 20);
+    }
+
+    #[test]
+    fn the_hump_is_drawn_and_shaded() {
+        // the same view over the plane and over the hump differ where the hump is
+        let tan = 7f64.to_radians().tan();
+        let pose = Pose {
+            position: [5.0, 0.3, -tan * 5.0 + 0.9],
+            heading: 0.0,
+            pitch: 8f64.to_radians(),
+            roll: 0.0,
+        };
+        let cam = Camera::new(&CameraParams::default(), pose);
+        let light = Light {
+            noise: 0.0,
+            ..Default::default()
+        };
+        let mut a = Image::new(320, 200);
+        let mut b = Image::new(320, 200);
+        let mut r = Renderer::new();
+        r.render(
+            &cam,
+            &Scene::new(Ground::plane(tan), vec![]),
+            &light,
+            1,
+            &mut a,
+        );
+        let ground = Ground::sampled([0.0, 40.0, -10.0, 10.0], 0.05, hump);
+        r.render(&cam, &Scene::new(ground, vec![]), &light, 1, &mut b);
+        let changed = a.rgb.iter().zip(&b.rgb).filter(|(p, q)| p != q).count();
+        // the hump's uphill flank, 8 m ahead and 1 m left, is changed
+        let (px, _) = cam.project([13.0, 1.0, hump(13.0, 1.0)]).unwrap();
+        let i = px[1] as usize * 320 + px[0] as usize;
+        assert_ne!(a.rgb[i], b.rgb[i]);
+        assert!(changed > 2000, "{changed} pixels changed");
+    }
+
+    #[test]
+    fn extra_quads_are_drawn_in_front_of_the_snow() {
+        let tan = 7f64.to_radians().tan();
+        let cam = Camera::new(
+            &CameraParams::default(),
+            Pose {
+                position: [0.0, 0.0, 1.5],
+                heading: 0.0,
+                pitch: 20f64.to_radians(),
+                roll: 0.0,
+            },
+        );
+        let scene = Scene::new(Ground::plane(tan), vec![]);
+        let light = Light::default();
+        let quad = Quad {
+            corners: [
+                [3.5, -0.1, -tan * 3.5],
+                [3.5, 0.1, -tan * 3.5],
+                [3.5, 0.1, -tan * 3.5 + 0.6],
+                [3.5, -0.1, -tan * 3.5 + 0.6],
+            ],
+            color: [200.0, 20.0, 200.0],
+        };
+        let mut img = Image::new(320, 200);
+        let mut r = Renderer::new();
+        r.render_with(&cam, &scene, &light, 1, &[quad], &mut img);
+        let (px, _) = cam.project([3.5, 0.0, -tan * 3.5 + 0.3]).unwrap();
+        let p = img.rgb[px[1] as usize * 320 + px[0] as usize];
+        assert!(p[0] > 100 && p[1] < 60 && p[2] > 100, "{p:?}");
+    }
+}

@@ -108,9 +108,47 @@ pub struct GridLevel {
     pub nrows: usize,
     /// Height above the plane at the grid points, row-major, m.
     pub dev: Vec<f32>,
+    /// Lowest and highest point above the plane, m, and the steepest slope of the bilinear
+    /// surface in any cell.
+    pub min_dev: f32,
+    /// See `min_dev`.
+    pub max_dev: f32,
+    /// See `min_dev`.
+    pub max_slope: f32,
 }
 
 impl GridLevel {
+    /// A level from its points, with their bounds.
+    fn new(cell: f64, ncols: usize, nrows: usize, dev: Vec<f32>) -> Self {
+        let (mut lo, mut hi, mut slope) = (0.0f32, 0.0f32, 0.0f32);
+        for r in 0..nrows {
+            for c in 0..ncols {
+                let i = r * ncols + c;
+                lo = lo.min(dev[i]);
+                hi = hi.max(dev[i]);
+                if r + 1 < nrows && c + 1 < ncols {
+                    let sx = (dev[i + 1] - dev[i])
+                        .abs()
+                        .max((dev[i + ncols + 1] - dev[i + ncols]).abs());
+                    let sy = (dev[i + ncols] - dev[i])
+                        .abs()
+                        .max((dev[i + ncols + 1] - dev[i + 1]).abs());
+                    slope = slope.max((sx * sx + sy * sy).sqrt() / cell as f32);
+                }
+            }
+        }
+        Self {
+            cell,
+            inv_cell: 1.0 / cell,
+            ncols,
+            nrows,
+            dev,
+            min_dev: lo,
+            max_dev: hi,
+            max_slope: slope * 1.01 + 1e-6,
+        }
+    }
+
     /// Height above the plane and its gradient at grid coordinates `(x, y)` from the grid's
     /// origin, m (zero outside the grid).
     #[inline(always)]
@@ -142,27 +180,33 @@ impl GridLevel {
         )
     }
 
-    /// The grid of 2 x 2 means, or `None` when this one is already small.
+    /// The grid of every second point, each the [1/4, 1/2, 1/4] mean of its neighbours along
+    /// both axes (so its points stay where the finer grid's are), or `None` when this one is
+    /// already small.
     fn coarser(&self) -> Option<Self> {
         if self.ncols < 8 || self.nrows < 8 {
             return None;
         }
-        let (nc, nr) = (self.ncols / 2, self.nrows / 2);
+        let (nc, nr) = ((self.ncols - 1) / 2 + 1, (self.nrows - 1) / 2 + 1);
+        let at = |c: isize, r: isize| {
+            let c = c.clamp(0, self.ncols as isize - 1) as usize;
+            let r = r.clamp(0, self.nrows as isize - 1) as usize;
+            self.dev[r * self.ncols + c]
+        };
+        let w = [0.25f32, 0.5, 0.25];
         let mut dev = Vec::with_capacity(nc * nr);
-        for r in 0..nr {
-            for c in 0..nc {
-                let i = 2 * r * self.ncols + 2 * c;
-                let j = i + self.ncols;
-                dev.push(0.25 * (self.dev[i] + self.dev[i + 1] + self.dev[j] + self.dev[j + 1]));
+        for r in 0..nr as isize {
+            for c in 0..nc as isize {
+                let mut z = 0.0;
+                for (j, wj) in w.iter().enumerate() {
+                    for (i, wi) in w.iter().enumerate() {
+                        z += wj * wi * at(2 * c + i as isize - 1, 2 * r + j as isize - 1);
+                    }
+                }
+                dev.push(z);
             }
         }
-        Some(Self {
-            cell: 2.0 * self.cell,
-            inv_cell: 0.5 / self.cell,
-            ncols: nc,
-            nrows: nr,
-            dev,
-        })
+        Some(Self::new(2.0 * self.cell, nc, nr, dev))
     }
 }
 
@@ -214,13 +258,7 @@ impl Ground {
                 dev.push((z[r * ncols + c] - (a + bx * x + by * y)) as f32);
             }
         }
-        let mut levels = vec![GridLevel {
-            cell,
-            inv_cell: 1.0 / cell,
-            ncols,
-            nrows,
-            dev,
-        }];
+        let mut levels = vec![GridLevel::new(cell, ncols, nrows, dev)];
         while levels.len() < MAX_LEVELS {
             match levels.last().and_then(GridLevel::coarser) {
                 Some(l) => levels.push(l),
@@ -431,6 +469,11 @@ impl Renderer {
     /// A renderer.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// The last frame's depth along the optical axis per pixel, m (infinite for the sky).
+    pub fn depth(&self) -> &[f32] {
+        &self.depth
     }
 
     /// Renders the camera's view of the scene into `img`; `seed` draws the frame's noise.
@@ -852,9 +895,12 @@ impl RowScratch {
     }
 }
 
-/// Newton along the ray `p + s r` on `f(s) = p_z + s r_z - H(p + s r)` from the plane's hit
-/// `s` (the heightfield is off the plane by more than half a pixel there): the hit's `s`, its
-/// `x, y`, and the height above the plane with its gradient there.
+/// The first hit of the ray `p + s r` on the heightfield where it stands off the plane by more
+/// than half a pixel at the plane's hit: a march from where the ray enters the slab between
+/// the grid's lowest and highest points, each step the gap to the surface over the fastest
+/// the gap can close (the grid's steepest slope bounds it), so it never steps through a hump;
+/// then Newton on `f(s) = p_z + s r_z - H(p + s r)` from just in front of the surface. Returns
+/// the hit's `s`, its `x, y`, and the height above the plane with its gradient there.
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
 fn refine(
@@ -865,25 +911,50 @@ fn refine(
     den: f64,
     h0: f64,
     half_px: f64,
-    mut s: f64,
+    s_plane: f64,
 ) -> (f64, f64, f64, f64, f64, f64) {
-    let (mut gx, mut gy) = (p[0] + s * r[0], p[1] + s * r[1]);
-    let (mut d, mut dx, mut dy) = g.deviation_at(level, gx, gy);
+    let Some(l) = g.levels.get(level.min(g.levels.len().saturating_sub(1))) else {
+        return (
+            s_plane,
+            p[0] + s_plane * r[0],
+            p[1] + s_plane * r[1],
+            0.0,
+            0.0,
+            0.0,
+        );
+    };
+    let at = |s: f64| {
+        let (x, y) = (p[0] + s * r[0], p[1] + s * r[1]);
+        let (d, dx, dy) = l.sample(x - g.x0, y - g.y0);
+        // the ray's height above the plane, minus the surface's
+        (s * den - h0 - d, x, y, d, dx, dy)
+    };
+    // the ray is above the slab before s_enter and below it after s_exit (den < 0)
+    let s_enter = ((h0 + l.max_dev as f64) / den).max(0.05);
+    let s_exit = (h0 + l.min_dev as f64) / den;
+    let rate = -den + l.max_slope as f64 * (r[0] * r[0] + r[1] * r[1]).sqrt();
+    let mut s = s_enter.min(s_plane);
+    let mut hit = at(s);
+    for _ in 0..128 {
+        if hit.0 < 2.0 * s * half_px || s >= s_exit {
+            break;
+        }
+        s = (s + hit.0 / rate).min(s_exit);
+        hit = at(s);
+    }
     for _ in 0..4 {
-        let fp = den - (dx * r[0] + dy * r[1]);
+        let fp = den - (hit.4 * r[0] + hit.5 * r[1]);
         if fp > -1e-9 {
             break;
         }
-        let step = (s * den - h0 - d) / fp;
+        let step = hit.0 / fp;
         s -= step;
-        gx = p[0] + s * r[0];
-        gy = p[1] + s * r[1];
-        (d, dx, dy) = g.deviation_at(level, gx, gy);
+        hit = at(s);
         if step.abs() < 0.1 * s * half_px {
             break;
         }
     }
-    (s, gx, gy, d, dx, dy)
+    (s, hit.1, hit.2, hit.3, hit.4, hit.5)
 }
 
 /// Fills a planar convex quad (world corners) with a flat colour, depth-tested.
