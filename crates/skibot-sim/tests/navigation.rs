@@ -127,7 +127,7 @@ fn vision_sees_with_the_robots_own_roll_and_reports_lost_gates_as_the_paper_does
     let (mut lost, mut tracked) = (0usize, 0usize);
     while sim.outcome().is_none() {
         let r = *sim.step().expect("steps");
-        if r.tick % 100 == 0 {
+        if r.tick.is_multiple_of(100) {
             // the detector's expected image roll, theta + q3 + psi from the lower level's
             // report, against the camera's true roll
             let l = sim.lower_state();
