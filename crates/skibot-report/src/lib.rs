@@ -297,10 +297,12 @@ pub fn write_figures(
                                   Series { label: "estimated", x: t, y: deg(log.col("psi_est")), color: C2 }],
                                 &[], &[], None)?;
                             chart(&parts[2], "Target angle", "t [s]", "phi - phi_o [deg]",
-                                &[Series { label: "to the gate (0 when lost)", x: t, y: deg(log.col("target_angle")), color: C1 }],
+                                &[Series { label: "seen by vision (0 when lost)", x: t, y: deg(log.col("seen_bearing")), color: C1 },
+                                  Series { label: "navigation's, to its current gate", x: t, y: deg(log.col("target_angle")), color: C2 }],
                                 &[], &[], None)?;
                             chart(&parts[3], "Distance to the gate", "t [s]", "d_o [m]",
-                                &[Series { label: "(maximal when lost)", x: t, y: log.col("gate_distance").to_vec(), color: C1 }],
+                                &[Series { label: "seen by vision (maximal when lost)", x: t, y: log.col("seen_distance").to_vec(), color: C1 },
+                                  Series { label: "navigation's", x: t, y: log.col("gate_distance").to_vec(), color: C2 }],
                                 &[], &[], None)?;
                             chart(&parts[4], "Speed", "t [s]", "v [m/s]",
                                 &[Series { label: "true", x: t, y: log.col("v").to_vec(), color: C1 },
