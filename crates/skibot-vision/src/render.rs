@@ -932,27 +932,29 @@ fn refine(
     // the ray is above the slab before s_enter and below it after s_exit (den < 0)
     let s_enter = ((h0 + l.max_dev as f64) / den).max(0.05);
     let s_exit = (h0 + l.min_dev as f64) / den;
-    let rate = -den + l.max_slope as f64 * (r[0] * r[0] + r[1] * r[1]).sqrt();
-    let mut s = s_enter.min(s_plane);
+    let rxy = (r[0] * r[0] + r[1] * r[1]).sqrt();
+    let rate = -den + l.max_slope as f64 * rxy;
+    // a ray that crosses the slab within two cells cannot pass over a hump and come down
+    // behind it: Newton from the plane's hit finds the first hit
+    let thin = (s_exit - s_enter) * rxy < 2.0 * l.cell;
+    let mut s = if thin { s_plane } else { s_enter.min(s_plane) };
     let mut hit = at(s);
-    for _ in 0..128 {
+    for _ in 0..if thin { 0 } else { 128 } {
         if hit.0 < 2.0 * s * half_px || s >= s_exit {
             break;
         }
         s = (s + hit.0 / rate).min(s_exit);
         hit = at(s);
     }
+    // Newton until the hit is within a quarter of a pixel of the surface (the gap, seen from
+    // s away, spans gap / s focal lengths)
     for _ in 0..4 {
         let fp = den - (hit.4 * r[0] + hit.5 * r[1]);
-        if fp > -1e-9 {
+        if hit.0.abs() < 0.5 * s * half_px || fp > -1e-9 {
             break;
         }
-        let step = hit.0 / fp;
-        s -= step;
+        s -= hit.0 / fp;
         hit = at(s);
-        if step.abs() < 0.1 * s * half_px {
-            break;
-        }
     }
     (s, hit.1, hit.2, hit.3, hit.4, hit.5)
 }
