@@ -76,6 +76,10 @@ pub struct Summary {
     pub max_ski_force_n: f64,
     /// Fraction of ticks in which the margins limited the commanded inclination.
     pub margin_limited_fraction: f64,
+    /// Fraction of ticks in which perception had no gate in sight (its target lost); absent
+    /// when the radius programme, not navigation, drives the run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_lost_fraction: Option<f64>,
     /// Seed.
     pub seed: u64,
     /// Gates passed on the required side.
@@ -106,6 +110,7 @@ pub(crate) struct Tracker {
     beyond_half: u64,
     max_force: f64,
     limited: u64,
+    lost: u64,
     ticks: u64,
     prev_x: f64,
     next_gate: usize,
@@ -126,6 +131,7 @@ impl Tracker {
             beyond_half: 0,
             max_force: 0.0,
             limited: 0,
+            lost: 0,
             ticks: 0,
             prev_x: s.course.start_x_m,
             next_gate: 0,
@@ -159,6 +165,9 @@ impl Tracker {
         self.max_force = self.max_force.max(tr.normal[0]).max(tr.normal[1]);
         if lo.mode & skibot_msgs::mode::MARGIN_LIMITED != 0 {
             self.limited += 1;
+        }
+        if r.perception.target.confidence <= 0.0 {
+            self.lost += 1;
         }
         // gates: judged when the skier's midpoint crosses the gate's line across the slope
         let x = r.plant.x;
@@ -209,6 +218,8 @@ impl Tracker {
             fixed_torso_max_zmp_deviation_ratio: self.max_ratio_fixed,
             max_ski_force_n: self.max_force,
             margin_limited_fraction: self.limited as f64 / self.ticks.max(1) as f64,
+            target_lost_fraction: (s.upper == crate::Upper::Navigation)
+                .then(|| self.lost as f64 / self.ticks.max(1) as f64),
             seed: s.seed,
             gates_passed: self.gates.iter().filter(|g| g.passed).count(),
             gates_total: s.course.gates.len(),

@@ -26,6 +26,14 @@ pub struct EvalReport {
     pub distance_error_median_by_band: [f64; 4],
     /// Median relative distance error within 15 m.
     pub distance_error_median: f64,
+    /// Detection rate within 15 m by light: `[clear (overcast < 1/3), mixed, overcast (> 2/3)]`.
+    pub detection_rate_by_overcast: [f64; 3],
+    /// Detection rate within 15 m by exposure: `[dark (< 0.87), normal, bright (> 1.13)]`.
+    pub detection_rate_by_exposure: [f64; 3],
+    /// Detection rate within 15 m by sun elevation: `[low (< 27 deg), middle, high (> 43 deg)]`.
+    pub detection_rate_by_sun_elevation: [f64; 3],
+    /// Visible fences within 15 m in each of those classes (same order).
+    pub visible_by_class: [[usize; 3]; 3],
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -73,6 +81,9 @@ pub fn evaluate(
     let mut bearing_err = Vec::new();
     let mut dist_err = Vec::new();
     let mut bands: [Vec<f64>; 4] = Default::default();
+    // per light class: [overcast, exposure, sun elevation][class] = (visible, found)
+    let mut by_class = [[(0usize, 0usize); 3]; 3];
+    let third = |v: f64, lo: f64, hi: f64| ((3.0 * (v - lo) / (hi - lo)).floor() as usize).min(2);
     for k in 0..frames {
         let x = 2.0 + 100.0 * r.uniform();
         let y = -3.0 + 6.0 * r.uniform();
@@ -130,13 +141,24 @@ pub fn evaluate(
                         .abs()
                         .total_cmp(&(b.1.bearing - bearing).abs())
                 });
+            let classes = [
+                third(light.overcast, 0.0, 1.0),
+                third(light.exposure, 0.6, 1.4),
+                third(light.sun_elevation_deg, 10.0, 60.0),
+            ];
             if d <= 15.0 {
                 visible += 1;
+                for (k, c) in classes.iter().enumerate() {
+                    by_class[k][*c].0 += 1;
+                }
             }
             if let Some((i, o)) = m {
                 used[i] = true;
                 if d <= 15.0 {
                     found += 1;
+                    for (k, c) in classes.iter().enumerate() {
+                        by_class[k][*c].1 += 1;
+                    }
                     bearing_err.push((o.bearing - bearing).abs().to_degrees());
                     dist_err.push((o.distance - d).abs() / d);
                 }
@@ -161,5 +183,9 @@ pub fn evaluate(
             median(&mut bands[3]),
         ],
         distance_error_median: median(&mut dist_err),
+        detection_rate_by_overcast: by_class[0].map(|(v, f)| f as f64 / v.max(1) as f64),
+        detection_rate_by_exposure: by_class[1].map(|(v, f)| f as f64 / v.max(1) as f64),
+        detection_rate_by_sun_elevation: by_class[2].map(|(v, f)| f as f64 / v.max(1) as f64),
+        visible_by_class: by_class.map(|k| k.map(|(v, _)| v)),
     }
 }
