@@ -83,17 +83,16 @@ fn render_frame_heightfield(bencher: divan::Bencher) {
     bencher.bench_local(|| renderer.render(&cam, &scene, &light, 1, &mut img));
 }
 
-#[divan::bench(sample_count = 20)]
-fn ground_samples_64000(bencher: divan::Bencher) {
-    let tan = 7f64.to_radians().tan();
-    let g = Ground::sampled([0.0, 120.0, -20.0, 20.0], 0.1, |x, _| -tan * x);
-    bencher.bench_local(|| {
-        let mut acc = 0.0;
-        for i in 0..64000 {
-            let x = 8.0 + (i % 320) as f64 * 0.01;
-            let y = -2.0 + (i / 320) as f64 * 0.02;
-            acc += g.deviation_at(0, divan::black_box(x), y).1;
-        }
-        acc
-    });
+/// The default scenario's own terrain: the 7 degree plane with 5 mm RMS irregularities, sampled
+/// every 0.1 m, as a vision run renders it.
+#[divan::bench(sample_count = 100)]
+fn render_frame_default_terrain(bencher: divan::Bencher) {
+    let (cam, mut scene) = setup();
+    let p = skibot_world::TerrainParams::default();
+    let terrain = skibot_world::Terrain::new(&p, std::path::Path::new("."), 1).expect("terrain");
+    scene.ground = Ground::sampled(terrain.extent, 0.1, |x, y| terrain.height(x, y));
+    let mut img = Image::new(320, 200);
+    let mut renderer = Renderer::new();
+    let light = Light::default();
+    bencher.bench_local(|| renderer.render(&cam, &scene, &light, 1, &mut img));
 }

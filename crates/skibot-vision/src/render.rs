@@ -106,7 +106,7 @@ pub struct GridLevel {
     pub ncols: usize,
     /// Rows (along y).
     pub nrows: usize,
-    /// Height above the plane at the grid points, row-major, m.
+    /// Height above the plane at the grid points, column by column (`dev[c * nrows + r]`), m.
     pub dev: Vec<f32>,
     /// Lowest and highest point above the plane, m, and the steepest slope of the bilinear
     /// surface in any cell.
@@ -121,18 +121,18 @@ impl GridLevel {
     /// A level from its points, with their bounds.
     fn new(cell: f64, ncols: usize, nrows: usize, dev: Vec<f32>) -> Self {
         let (mut lo, mut hi, mut slope) = (0.0f32, 0.0f32, 0.0f32);
-        for r in 0..nrows {
-            for c in 0..ncols {
-                let i = r * ncols + c;
+        for c in 0..ncols {
+            for r in 0..nrows {
+                let i = c * nrows + r;
                 lo = lo.min(dev[i]);
                 hi = hi.max(dev[i]);
                 if r + 1 < nrows && c + 1 < ncols {
-                    let sx = (dev[i + 1] - dev[i])
+                    let sx = (dev[i + nrows] - dev[i])
                         .abs()
-                        .max((dev[i + ncols + 1] - dev[i + ncols]).abs());
-                    let sy = (dev[i + ncols] - dev[i])
+                        .max((dev[i + nrows + 1] - dev[i + 1]).abs());
+                    let sy = (dev[i + 1] - dev[i])
                         .abs()
-                        .max((dev[i + ncols + 1] - dev[i + 1]).abs());
+                        .max((dev[i + nrows + 1] - dev[i + nrows]).abs());
                     slope = slope.max((sx * sx + sy * sy).sqrt() / cell as f32);
                 }
             }
@@ -166,11 +166,13 @@ impl GridLevel {
             return (0.0, 0.0, 0.0);
         }
         let (tx, ty) = (fx - ci as f64, fy - ri as f64);
-        let i = r * self.ncols + c;
+        // column-major: neighbours across the slope (in y) are next to each other in memory,
+        // as the pixels of an image row mostly are on the snow
+        let i = c * self.nrows + r;
         let z00 = self.dev[i] as f64;
-        let z10 = self.dev[i + 1] as f64;
-        let z01 = self.dev[i + self.ncols] as f64;
-        let z11 = self.dev[i + self.ncols + 1] as f64;
+        let z01 = self.dev[i + 1] as f64;
+        let z10 = self.dev[i + self.nrows] as f64;
+        let z11 = self.dev[i + self.nrows + 1] as f64;
         let a = z00 + (z10 - z00) * tx;
         let b = z01 + (z11 - z01) * tx;
         (
@@ -191,12 +193,12 @@ impl GridLevel {
         let at = |c: isize, r: isize| {
             let c = c.clamp(0, self.ncols as isize - 1) as usize;
             let r = r.clamp(0, self.nrows as isize - 1) as usize;
-            self.dev[r * self.ncols + c]
+            self.dev[c * self.nrows + r]
         };
         let w = [0.25f32, 0.5, 0.25];
         let mut dev = Vec::with_capacity(nc * nr);
-        for r in 0..nr as isize {
-            for c in 0..nc as isize {
+        for c in 0..nc as isize {
+            for r in 0..nr as isize {
                 let mut z = 0.0;
                 for (j, wj) in w.iter().enumerate() {
                     for (i, wi) in w.iter().enumerate() {
@@ -233,8 +235,8 @@ impl Ground {
             0.5 * (nrows - 1) as f64 * cell,
         );
         let (mut sz, mut sxz, mut syz, mut sxx, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-        for r in 0..nrows {
-            for c in 0..ncols {
+        for c in 0..ncols {
+            for r in 0..nrows {
                 let (x, y) = (extent[0] + c as f64 * cell, extent[2] + r as f64 * cell);
                 let h = height(x, y);
                 z.push(h);
@@ -252,10 +254,10 @@ impl Ground {
         let by = if syy > 0.0 { syz / syy } else { 0.0 };
         let a = sz / n - bx * (extent[0] + xc) - by * (extent[2] + yc);
         let mut dev = Vec::with_capacity(z.len());
-        for r in 0..nrows {
-            for c in 0..ncols {
+        for c in 0..ncols {
+            for r in 0..nrows {
                 let (x, y) = (extent[0] + c as f64 * cell, extent[2] + r as f64 * cell);
-                dev.push((z[r * ncols + c] - (a + bx * x + by * y)) as f32);
+                dev.push((z[c * nrows + r] - (a + bx * x + by * y)) as f32);
             }
         }
         let mut levels = vec![GridLevel::new(cell, ncols, nrows, dev)];
