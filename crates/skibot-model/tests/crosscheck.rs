@@ -1,10 +1,12 @@
-//! Our dynamics against MuJoCo's on the exported MJCF model (run by `.ci/run`).
+//! Our dynamics against two independent engines on the exported models (run by `.ci/run`):
+//! MuJoCo on the MJCF and Pinocchio on the URDF.
 //!
-//! Writes the model and random states with our forward and inverse dynamics, then runs
-//! `tools/crosscheck/mujoco_check.py`, which loads the model in MuJoCo (from PyPI) and fails when
-//! accelerations differ by more than 1e-8, generalised forces by more than 1e-9, or the centre
-//! of mass and the total mass differ. Set `SKIBOT_SKIP_CROSSCHECK=1` to skip on a machine without
-//! Python's `mujoco` (CI never sets it).
+//! Writes the models and random states with our forward and inverse dynamics, then runs
+//! `tools/crosscheck/mujoco_check.py` and `pinocchio_check.py`, which load the model in the
+//! engine (both from PyPI) and fail when accelerations differ by more than 1e-8, generalised
+//! forces by more than 1e-9, or the centre of mass and the total mass differ. Set
+//! `SKIBOT_SKIP_CROSSCHECK=1` to skip on a machine without the Python packages (CI never sets
+//! it).
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -24,21 +26,18 @@ impl Lcg {
     }
 }
 
-#[test]
-fn dynamics_match_mujoco() {
-    if std::env::var_os("SKIBOT_SKIP_CROSSCHECK").is_some() {
-        eprintln!("SKIBOT_SKIP_CROSSCHECK set: MuJoCo cross-check skipped");
-        return;
-    }
+/// Writes both exported models and 200 random states with our dynamics into a fresh directory.
+fn write_cases(engine: &str) -> PathBuf {
     let model = RobotModel::new(
         &RobotParams::default(),
         &SkiParams::default(),
         &MotorParams::default(),
     );
     let body = &model.body;
-    let dir = std::env::temp_dir().join(format!("skibot-mujoco-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("skibot-{engine}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("model.xml"), export::mjcf(&model)).unwrap();
+    std::fs::write(dir.join("model.urdf"), export::urdf(&model)).unwrap();
     let mut r = Lcg(2024);
     let mut cases = Vec::new();
     for _ in 0..200 {
@@ -78,8 +77,19 @@ fn dynamics_match_mujoco() {
         "cases": cases,
     });
     std::fs::write(dir.join("cases.json"), doc.to_string()).unwrap();
-    let script =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tools/crosscheck/mujoco_check.py");
+    dir
+}
+
+/// Runs `tools/crosscheck/<script>` on the cases.
+fn check(engine: &str, script: &str) {
+    if std::env::var_os("SKIBOT_SKIP_CROSSCHECK").is_some() {
+        eprintln!("SKIBOT_SKIP_CROSSCHECK set: {engine} cross-check skipped");
+        return;
+    }
+    let dir = write_cases(engine);
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tools/crosscheck")
+        .join(script);
     let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
     let out = Command::new(&python)
         .arg(&script)
@@ -94,6 +104,16 @@ fn dynamics_match_mujoco() {
         String::from_utf8_lossy(&out.stderr)
     );
     println!("{text}");
-    assert!(out.status.success(), "MuJoCo cross-check failed:\n{text}");
+    assert!(out.status.success(), "{engine} cross-check failed:\n{text}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn dynamics_match_mujoco() {
+    check("mujoco", "mujoco_check.py");
+}
+
+#[test]
+fn dynamics_match_pinocchio() {
+    check("pinocchio", "pinocchio_check.py");
 }
