@@ -530,10 +530,35 @@ impl Scenario {
         })?;
         let mut c = Checker::new();
         self.course.check("course", Some(&terrain), &mut c);
+        let renders = self.perception.source == skibot_plant::perception::Source::Vision
+            || self.render.keep_every > 0
+            || self.render.chase_every > 0;
+        if renders {
+            // the renderer samples the whole terrain into its heightfield
+            let e = terrain.extent;
+            let cell = self.render.ground_cell_m;
+            let points = ((e[1] - e[0]) / cell + 1.0) * ((e[3] - e[2]) / cell + 1.0);
+            if points > MAX_GROUND_POINTS {
+                c.fail(
+                    "render.ground_cell_m",
+                    cell,
+                    &format!(
+                        "gives {points:.3e} heightfield points over the {:.0} x {:.0} m terrain, \
+                         more than {MAX_GROUND_POINTS:.0e}: choose a larger cell",
+                        e[1] - e[0],
+                        e[3] - e[2]
+                    ),
+                );
+            }
+        }
         c.finish().map_err(invalid)?;
         Ok(terrain)
     }
 }
+
+/// Most points the renderer's heightfield may have (4 bytes each, plus a third for its coarser
+/// levels).
+const MAX_GROUND_POINTS: f64 = 2e7;
 
 #[cfg(test)]
 mod tests {
@@ -554,6 +579,19 @@ mod tests {
             assert_eq!(Scenario::from_toml(&p.to_toml(), "p").unwrap(), p);
             p.validate(Path::new("."), name).unwrap();
         }
+    }
+
+    #[test]
+    fn a_renderer_grid_too_fine_for_the_terrain_is_refused() {
+        let e = check("[perception]\nsource = \"vision\"\n[render]\nground_cell_m = 0.01\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("render.ground_cell_m") && e.contains("larger cell"),
+            "{e}"
+        );
+        // the same cell without rendering is no concern
+        check("[render]\nground_cell_m = 0.01\n").unwrap();
     }
 
     #[test]
