@@ -235,6 +235,11 @@ impl Navigator {
         }
     }
 
+    /// The dead-reckoned pose `[x, y, heading]`.
+    pub fn pose(&self) -> [f64; 3] {
+        [self.x, self.y, self.phi]
+    }
+
     /// The gates navigation has estimated so far.
     pub fn landmarks(&self) -> &[Landmark] {
         &self.landmarks[..self.count]

@@ -206,7 +206,8 @@ impl Simulation {
                         Some(v) if by_vision => {
                             v.frame += 1;
                             v.render_camera(&self.scenario, &self.plant);
-                            let p = v.perceive(&self.scenario, t, &up, sensor.gps_speed);
+                            let heading = self.navigator.pose()[2];
+                            let p = v.perceive(&self.scenario, t, &up, heading, sensor.gps_speed);
                             // one frame of latency
                             std::mem::replace(&mut v.pending, p)
                         }

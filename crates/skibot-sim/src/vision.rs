@@ -112,15 +112,16 @@ impl Vision {
         }
     }
 
-    /// The camera as the robot models it: at its own origin, looking ahead with the mounting
-    /// pitch, rolled by the reported `theta + q3 + psi` (the paper's expected rotation of the
-    /// fences in the image).
-    pub fn robot_camera(s: &Scenario, lower: &LowerState) -> Camera {
+    /// The camera as the robot models it: at its own origin, looking along navigation's
+    /// dead-reckoned heading (the fences face up the fall line, so their foreshortening
+    /// depends on the heading) with the mounting pitch, rolled by the reported
+    /// `theta + q3 + psi` (the paper's expected rotation of the fences in the image).
+    pub fn robot_camera(s: &Scenario, lower: &LowerState, heading: f64) -> Camera {
         Camera::new(
             &s.camera,
             Pose {
                 position: [0.0; 3],
-                heading: 0.0,
+                heading,
                 pitch: s.camera.pitch_deg.to_radians(),
                 roll: lower.theta + lower.torso + lower.psi,
             },
@@ -139,10 +140,18 @@ impl Vision {
         );
     }
 
-    /// The vision pipeline on the last rendered image: detect with the robot's camera model,
-    /// filter the sizes, and report at most [`Perception::CAPACITY`] gates within range.
-    pub fn perceive(&mut self, s: &Scenario, t: f64, lower: &LowerState, speed: f64) -> Perception {
-        let cam = Self::robot_camera(s, lower);
+    /// The vision pipeline on the last rendered image: detect with the robot's camera model
+    /// (heading from navigation's estimate), filter the sizes, and report at most
+    /// [`Perception::CAPACITY`] gates within range.
+    pub fn perceive(
+        &mut self,
+        s: &Scenario,
+        t: f64,
+        lower: &LowerState,
+        heading: f64,
+        speed: f64,
+    ) -> Perception {
+        let cam = Self::robot_camera(s, lower, heading);
         self.detector
             .detect(&self.image, &cam, &mut self.detections);
         let range = s.perception.range_m;

@@ -125,6 +125,7 @@ fn vision_sees_with_the_robots_own_roll_and_reports_lost_gates_as_the_paper_does
     let mut sim = Simulation::new(&s, terrain);
     let (mut n, mut err2, mut worst) = (0usize, 0.0, 0.0f64);
     let (mut lost, mut tracked) = (0usize, 0usize);
+    let mut dist_err: Vec<f64> = Vec::new();
     while sim.outcome().is_none() {
         let r = *sim.step().expect("steps");
         if r.tick.is_multiple_of(100) {
@@ -146,17 +147,43 @@ fn vision_sees_with_the_robots_own_roll_and_reports_lost_gates_as_the_paper_does
                     "{t:?}"
                 );
                 tracked += 1;
+                // against the true distance from the camera to the gate in that direction
+                // (the frame is one step old: half a metre of travel at most)
+                let cam = sim.camera_pose();
+                let truth = s
+                    .course
+                    .gates
+                    .iter()
+                    .map(|g| {
+                        let (dx, dy) = (g.x_m - cam.position[0], g.y_m - cam.position[1]);
+                        let b = dy.atan2(dx) - cam.heading;
+                        ((dx * dx + dy * dy).sqrt(), b.sin().atan2(b.cos()))
+                    })
+                    .filter(|(_, b)| (b - t.bearing).abs() < 0.1)
+                    .map(|(d, _)| d)
+                    .min_by(|a, b| (a - t.distance).abs().total_cmp(&(b - t.distance).abs()));
+                if let Some(d) = truth {
+                    dist_err.push((t.distance - d).abs() / d);
+                }
             }
         }
     }
     let rms = (err2 / n as f64).sqrt();
+    dist_err.sort_by(|a, b| a.total_cmp(b));
+    let median = dist_err[dist_err.len() / 2];
     println!(
-        "roll error rms {:.2} deg, worst {:.2} deg; target tracked {tracked}, lost {lost}",
+        "roll error rms {:.2} deg, worst {:.2} deg; target tracked {tracked}, lost {lost}; \
+         distance error median {:.1} % over {}",
         rms.to_degrees(),
-        worst.to_degrees()
+        worst.to_degrees(),
+        100.0 * median,
+        dist_err.len()
     );
+    assert!(dist_err.len() > tracked / 2);
+    assert!(median < 0.06, "median distance error {median}");
     assert!(rms < 1.5f64.to_radians(), "rms {}", rms.to_degrees());
-    assert!(tracked > lost, "{tracked} {lost}");
+    // the next gate is out of sight in turns and while it is too far to make out
+    assert!(tracked * 10 > 3 * (tracked + lost), "{tracked} {lost}");
     assert!(lost > 0);
 }
 

@@ -26,6 +26,8 @@ pub struct EvalReport {
     pub distance_error_median_by_band: [f64; 4],
     /// Median relative distance error within 15 m.
     pub distance_error_median: f64,
+    /// Detection rate of the visible fences by distance band `[0-5, 5-10, 10-15, 15-20]` m.
+    pub detection_rate_by_band: [f64; 4],
     /// Detection rate within 15 m by light: `[clear (overcast < 1/3), mixed, overcast (> 2/3)]`.
     pub detection_rate_by_overcast: [f64; 3],
     /// Detection rate within 15 m by exposure: `[dark (< 0.87), normal, bright (> 1.13)]`.
@@ -83,6 +85,8 @@ pub fn evaluate(
     let mut bands: [Vec<f64>; 4] = Default::default();
     // per light class: [overcast, exposure, sun elevation][class] = (visible, found)
     let mut by_class = [[(0usize, 0usize); 3]; 3];
+    // per distance band: (visible, found)
+    let mut band_seen = [(0usize, 0usize); 4];
     let third = |v: f64, lo: f64, hi: f64| ((3.0 * (v - lo) / (hi - lo)).floor() as usize).min(2);
     for k in 0..frames {
         let x = 2.0 + 100.0 * r.uniform();
@@ -146,6 +150,10 @@ pub fn evaluate(
                 third(light.exposure, 0.6, 1.4),
                 third(light.sun_elevation_deg, 10.0, 60.0),
             ];
+            let band = ((d / 5.0) as usize).min(4);
+            if band < 4 {
+                band_seen[band].0 += 1;
+            }
             if d <= 15.0 {
                 visible += 1;
                 for (k, c) in classes.iter().enumerate() {
@@ -162,8 +170,10 @@ pub fn evaluate(
                     bearing_err.push((o.bearing - bearing).abs().to_degrees());
                     dist_err.push((o.distance - d).abs() / d);
                 }
-                let band = ((d / 5.0) as usize).min(3);
-                bands[band].push((o.distance - d).abs() / d);
+                if band < 4 {
+                    band_seen[band].1 += 1;
+                    bands[band].push((o.distance - d).abs() / d);
+                }
             }
         }
         false_count += used.iter().filter(|u| !**u).count();
@@ -183,6 +193,7 @@ pub fn evaluate(
             median(&mut bands[3]),
         ],
         distance_error_median: median(&mut dist_err),
+        detection_rate_by_band: band_seen.map(|(v, f)| f as f64 / v.max(1) as f64),
         detection_rate_by_overcast: by_class[0].map(|(v, f)| f as f64 / v.max(1) as f64),
         detection_rate_by_exposure: by_class[1].map(|(v, f)| f as f64 / v.max(1) as f64),
         detection_rate_by_sun_elevation: by_class[2].map(|(v, f)| f as f64 / v.max(1) as f64),

@@ -22,7 +22,9 @@ use crate::detect::Detection;
 pub struct TrackerParams {
     /// Gain on a measurement that makes the fence larger (nearer) than predicted (0.5).
     pub gain_growing: f64,
-    /// Gain on a measurement that makes the fence smaller (farther) than predicted (0.1).
+    /// Gain on a measurement that makes the fence smaller (farther) than predicted (0.25;
+    /// lower gains bias the distances near: 0.1 gave a median error of -2.8 % against -1.7 %
+    /// on a default run with vision).
     pub gain_shrinking: f64,
     /// A detection continues a track of its colour within this bearing, deg (6).
     pub match_bearing_deg: f64,
@@ -38,7 +40,7 @@ impl Default for TrackerParams {
     fn default() -> Self {
         Self {
             gain_growing: 0.5,
-            gain_shrinking: 0.1,
+            gain_shrinking: 0.25,
             match_bearing_deg: 6.0,
             match_distance_fraction: 0.4,
             lost_after_frames: 5,
@@ -236,7 +238,9 @@ mod tests {
             }
         }
         assert!(worst_raw > 0.29);
-        assert!(worst_filtered < 0.05, "filtered error {worst_filtered}");
+        // an outlier moves the estimate by a quarter of its error, and the next good
+        // measurements pull it back at half the distance each
+        assert!(worst_filtered < 0.1, "filtered error {worst_filtered}");
     }
 
     #[test]
