@@ -159,12 +159,13 @@ impl GridLevel {
         if !(fx >= 0.0 && fy >= 0.0) {
             return (0.0, 0.0, 0.0);
         }
-        // in range of i32 after the test below; truncation is the floor for positive values
-        let (ci, ri) = (fx.min(1e9) as i32, fy.min(1e9) as i32);
-        let (c, r) = (ci as usize, ri as usize);
-        if c + 1 >= self.ncols || r + 1 >= self.nrows {
+        // the cell: round(f - 1/2), the floor but at the cells' edges, where either cell gives
+        // the same value
+        let (ci, ri) = (round_i(fx - 0.5), round_i(fy - 0.5));
+        if ci < 0 || ri < 0 || ci + 1 >= self.ncols as i64 || ri + 1 >= self.nrows as i64 {
             return (0.0, 0.0, 0.0);
         }
+        let (c, r) = (ci as usize, ri as usize);
         let (tx, ty) = (fx - ci as f64, fy - ri as f64);
         // column-major: neighbours across the slope (in y) are next to each other in memory,
         // as the pixels of an image row mostly are on the snow
@@ -443,6 +444,15 @@ impl Image {
     }
 }
 
+/// `x` rounded to the nearest integer, for `|x| < 2^51` (outside that, some integer): adding
+/// 1.5 2^52 leaves the integer in the mantissa's low bits, without the saturating conversion's
+/// range checks.
+#[inline(always)]
+fn round_i(x: f64) -> i64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    ((x + MAGIC).to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64)
+}
+
 /// A hash of a grid square in [0, 1].
 #[inline(always)]
 fn hash2(ix: i32, iy: i32) -> f64 {
@@ -544,7 +554,7 @@ impl Renderer {
         if fog_lut.len() != FOG_LEN {
             fog_lut.clear();
             fog_lut.extend((0..FOG_LEN).map(|k| {
-                let q = (k as f64 + 0.5) / FOG_STEPS_PER_M / 120.0;
+                let q = k as f64 / FOG_STEPS_PER_M / 120.0;
                 1.0 / (1.0 + q + 0.5 * q * q)
             }));
         }
@@ -787,6 +797,8 @@ impl Background {
             y: ys,
             gx: gxs,
             gy: gys,
+            todo,
+            cols,
         } = scratch;
         for v in 0..h {
             let rv = [
@@ -796,7 +808,7 @@ impl Background {
             ];
             // the plane along each ray of the row (rays are linear in the column)
             for u in 0..w {
-                let uf = u as f64;
+                let uf = cols[u];
                 let r = [rv[0] + uf * du[0], rv[1] + uf * du[1], rv[2] + uf * du[2]];
                 let den = r[2] - bx * r[0] - by * r[1];
                 let s = if den < -1e-9 { h0 / den } else { -1.0 };
@@ -818,17 +830,23 @@ impl Background {
                     // twice its width across, for the grazing view): the ratio's exponent
                     let level = ((s * lod).to_bits() >> 52).saturating_sub(1023) as usize;
                     let (d, dx, dy) = g.deviation_at(level, xs[u], ys[u]);
+                    gxs[u] = dx;
+                    gys[u] = dy;
                     if d.abs() > s * half_px {
-                        let uf = u as f64;
-                        let r = [rv[0] + uf * du[0], rv[1] + uf * du[1], rv[2] + uf * du[2]];
-                        let den = r[2] - bx * r[0] - by * r[1];
-                        let (s, x, y, _, dx, dy) = refine(g, level, p, r, den, h0, half_px, s);
-                        (ss[u], xs[u], ys[u], gxs[u], gys[u]) = (s, x, y, dx, dy);
-                    } else {
-                        gxs[u] = dx;
-                        gys[u] = dy;
+                        todo.push((u as u32, level as u32));
                     }
                 }
+                // the pixels whose plane hit is off the surface by more than half a pixel
+                for &(u, level) in todo.iter() {
+                    let u = u as usize;
+                    let uf = cols[u];
+                    let r = [rv[0] + uf * du[0], rv[1] + uf * du[1], rv[2] + uf * du[2]];
+                    let den = r[2] - bx * r[0] - by * r[1];
+                    let (s, x, y, _, dx, dy) =
+                        refine(g, level as usize, p, r, den, h0, half_px, ss[u]);
+                    (ss[u], xs[u], ys[u], gxs[u], gys[u]) = (s, x, y, dx, dy);
+                }
+                todo.clear();
             }
             let row = &mut rgb[v * w..(v + 1) * w];
             let drow = &mut depth[v * w..(v + 1) * w];
@@ -843,11 +861,11 @@ impl Background {
                     let norm = np * (1.0 - dn * np2 * (0.5 - 0.375 * dn * np2));
                     let diffuse = ((sun[2] - sun[0] * sgx - sun[1] * sgy) * norm).max(0.0);
                     let lum = l0 + l1 * diffuse;
-                    // the snow's grain: a value per 25 cm square (the offset makes the
-                    // truncation a floor on the slope)
-                    let tex =
-                        0.96 + 0.06 * hash2((xs[u] * 4.0 + 1e6) as i32, (ys[u] * 4.0 + 1e6) as i32);
-                    let fog = fog_lut[((s * FOG_STEPS_PER_M) as usize).min(FOG_LEN - 1)];
+                    // the snow's grain: a value per 25 cm square
+                    let tex = 0.96
+                        + 0.06 * hash2(round_i(xs[u] * 4.0) as i32, round_i(ys[u] * 4.0) as i32);
+                    let fog =
+                        fog_lut[round_i((s * FOG_STEPS_PER_M).min((FOG_LEN - 1) as f64)) as usize];
                     let k = fog * lum * tex;
                     let f1 = 1.0 - fog;
                     row[u] = [
@@ -858,7 +876,7 @@ impl Background {
                     drow[u] = s as f32;
                 } else {
                     drow[u] = f32::INFINITY;
-                    let uf = u as f64;
+                    let uf = cols[u];
                     let r = [rv[0] + uf * du[0], rv[1] + uf * du[1], rv[2] + uf * du[2]];
                     row[u] = if r[2] <= 0.0 {
                         horizon
@@ -881,6 +899,10 @@ struct RowScratch {
     y: Vec<f64>,
     gx: Vec<f64>,
     gy: Vec<f64>,
+    /// Pixels of the row to refine on the heightfield, with their grid level.
+    todo: Vec<(u32, u32)>,
+    /// The column numbers as floats.
+    cols: Vec<f64>,
 }
 
 impl RowScratch {
@@ -893,6 +915,11 @@ impl RowScratch {
             &mut self.gy,
         ] {
             v.resize(w, 0.0);
+        }
+        self.todo.reserve(w);
+        if self.cols.len() != w {
+            self.cols.clear();
+            self.cols.extend((0..w).map(|u| u as f64));
         }
     }
 }
