@@ -387,7 +387,12 @@ impl Scenario {
         c.finite("light.sun_azimuth_deg", l.sun_azimuth_deg);
         c.within("light.overcast", l.overcast, 0.0, 1.0);
         c.within("light.exposure", l.exposure, 0.0, 10.0);
-        c.within("light.noise", l.noise, 0.0, 100.0);
+        c.within(
+            "light.noise",
+            l.noise,
+            0.0,
+            skibot_vision::render::MAX_NOISE,
+        );
         let d = &self.detector;
         c.within("detector.chroma_margin", d.chroma_margin, 0.0, 1.0);
         c.within("detector.red_max_green", d.red_max_green, 0.0, 1.0);

@@ -20,7 +20,7 @@ pub struct Light {
     pub overcast: f64,
     /// Exposure gain (1).
     pub exposure: f64,
-    /// Sensor noise, standard deviation in 8-bit levels (3).
+    /// Sensor noise, standard deviation in 8-bit levels (3; at most 50).
     pub noise: f64,
 }
 
@@ -470,6 +470,9 @@ pub struct Renderer {
     scratch: RowScratch,
 }
 
+/// Largest sensor noise drawn, 8-bit levels (its uniform draw then stays within +-87 levels).
+pub const MAX_NOISE: f64 = 50.0;
+
 /// Steps of the sky's colour table over the sine of the elevation.
 const SKY_STEPS: usize = 1024;
 
@@ -700,14 +703,15 @@ impl Renderer {
         if light.noise > 0.0 {
             // uniform noise of the given standard deviation in each channel, from a hash of the
             // pixel's index and the seed
-            let k = (light.noise * 12f64.sqrt() * 256.0).min(1e6) as i32;
+            let k = (light.noise.min(MAX_NOISE) * 12f64.sqrt() * 256.0) as i32;
             let s32 = (seed ^ (seed >> 32)) as u32;
             // one hash draws four pixels' noise; the noise is the same in the three channels
             // (a luminance noise, which leaves the hue of dark colours alone)
             let mut quads = img.rgb.chunks_exact_mut(4);
             let add = |px: &mut [u8; 3], b: u32| {
                 let b = (b & 0xFF) as i32 - 128;
-                let n = ((b * k) >> 16).clamp(-128, 127) as i8;
+                // |b k| < 2^23 for noise below 50 levels (validated): n fits an i8
+                let n = ((b * k) >> 16) as i8;
                 for ch in px.iter_mut() {
                     *ch = ch.saturating_add_signed(n);
                 }
@@ -869,9 +873,9 @@ impl Background {
                     let k = fog * lum * tex;
                     let f1 = 1.0 - fog;
                     row[u] = [
-                        (base[0] * k + f1 * haze[0]) as u8,
-                        (base[1] * k + f1 * haze[1]) as u8,
-                        (base[2] * k + f1 * haze[2]) as u8,
+                        round_i((base[0] * k + f1 * haze[0]).min(255.0)) as u8,
+                        round_i((base[1] * k + f1 * haze[1]).min(255.0)) as u8,
+                        round_i((base[2] * k + f1 * haze[2]).min(255.0)) as u8,
                     ];
                     drow[u] = s as f32;
                 } else {
@@ -883,7 +887,7 @@ impl Background {
                     } else {
                         let rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
                         let el = r[2] / rr.sqrt();
-                        sky[((el * SKY_STEPS as f64) as usize).min(SKY_STEPS)]
+                        sky[round_i((el * SKY_STEPS as f64).min(SKY_STEPS as f64)) as usize]
                     };
                 }
             }
