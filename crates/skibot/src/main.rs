@@ -161,21 +161,28 @@ enum VisionCommand {
     Detect {
         /// Images.
         images: Vec<PathBuf>,
+        /// Take the camera's field of view and pitch and the detector's settings (fence size
+        /// included) from this scenario; the flags below override them.
+        #[arg(long)]
+        scenario: Option<PathBuf>,
         /// Camera heading of the optical axis, deg (bearings are measured from it).
         #[arg(long, default_value_t = 0.0)]
         heading_deg: f64,
-        /// Camera roll, deg (positive: right side down).
+        /// Camera roll, deg (positive: right side down; the robot's theta + q3 + psi).
         #[arg(long, default_value_t = 0.0)]
         roll_deg: f64,
-        /// Camera pitch down, deg.
-        #[arg(long, default_value_t = 8.0)]
-        pitch_deg: f64,
-        /// Horizontal field of view, deg.
-        #[arg(long, default_value_t = 78.0)]
-        fov_deg: f64,
-        /// Fence width, m.
-        #[arg(long, default_value_t = 0.6)]
-        fence_width_m: f64,
+        /// Camera pitch down, deg [scenario: camera.pitch_deg, 8].
+        #[arg(long)]
+        pitch_deg: Option<f64>,
+        /// Horizontal field of view, deg [scenario: camera.fov_deg, 78].
+        #[arg(long)]
+        fov_deg: Option<f64>,
+        /// Fence width, m [scenario: detector.fence, 0.6].
+        #[arg(long)]
+        fence_width_m: Option<f64>,
+        /// Fence height, m [scenario: detector.fence, 0.4].
+        #[arg(long)]
+        fence_height_m: Option<f64>,
     },
 }
 
@@ -573,16 +580,59 @@ fn main() -> ExitCode {
             })(),
             VisionCommand::Detect {
                 images,
+                scenario,
                 heading_deg,
                 roll_deg,
                 pitch_deg,
                 fov_deg,
                 fence_width_m,
+                fence_height_m,
             } => (|| {
-                let mut det = skibot_vision::Detector::new(&skibot_vision::DetectorParams {
-                    fence: [fence_width_m, fence_width_m / 1.5],
-                    ..Default::default()
-                });
+                let mut s = match scenario.as_deref() {
+                    Some(p) => match load(Some(p)) {
+                        Ok((s, _, _)) => s,
+                        Err(e) => return Ok(Err(e)),
+                    },
+                    None => Scenario::default(),
+                };
+                let flags = [
+                    ("--heading-deg", Some(heading_deg)),
+                    ("--roll-deg", Some(roll_deg)),
+                    ("--pitch-deg", pitch_deg),
+                    ("--fov-deg", fov_deg),
+                    ("--fence-width-m", fence_width_m),
+                    ("--fence-height-m", fence_height_m),
+                ];
+                for (name, v) in flags {
+                    if v.is_some_and(|v| !v.is_finite()) {
+                        return Ok(Err(Invalid(format!("{name} must be a finite number"))));
+                    }
+                }
+                if let Some(v) = pitch_deg {
+                    s.camera.pitch_deg = v;
+                }
+                if let Some(v) = fov_deg {
+                    s.camera.fov_deg = v;
+                }
+                if let Some(v) = fence_width_m {
+                    s.detector.fence[0] = v;
+                }
+                if let Some(v) = fence_height_m {
+                    s.detector.fence[1] = v;
+                }
+                if !(1.0..=170.0).contains(&s.camera.fov_deg) {
+                    return Ok(Err(Invalid(format!(
+                        "field of view {} deg: must be between 1 and 170",
+                        s.camera.fov_deg
+                    ))));
+                }
+                if !(s.detector.fence[0] > 0.0 && s.detector.fence[1] > 0.0) {
+                    return Ok(Err(Invalid(format!(
+                        "fence size {:?} m: must be positive",
+                        s.detector.fence
+                    ))));
+                }
+                let mut det = skibot_vision::Detector::new(&s.detector);
                 let mut all = Vec::new();
                 for path in &images {
                     let img = match image::open(path) {
@@ -599,13 +649,12 @@ fn main() -> ExitCode {
                         &skibot_vision::CameraParams {
                             width: w,
                             height: h,
-                            fov_deg,
-                            pitch_deg,
+                            ..s.camera.clone()
                         },
                         skibot_vision::Pose {
                             position: [0.0; 3],
                             heading: heading_deg.to_radians(),
-                            pitch: pitch_deg.to_radians(),
+                            pitch: s.camera.pitch_deg.to_radians(),
                             roll: roll_deg.to_radians(),
                         },
                     );
@@ -613,7 +662,12 @@ fn main() -> ExitCode {
                     det.detect(&frame, &cam, &mut out);
                     all.push(serde_json::json!({
                         "image": path.display().to_string(),
-                        "camera": {"width": w, "height": h, "fov_deg": fov_deg, "pitch_deg": pitch_deg, "roll_deg": roll_deg, "focal_px": cam.focal},
+                        "camera": {
+                            "width": w, "height": h, "fov_deg": s.camera.fov_deg,
+                            "pitch_deg": s.camera.pitch_deg, "roll_deg": roll_deg,
+                            "heading_deg": heading_deg, "focal_px": cam.focal,
+                        },
+                        "fence_m": s.detector.fence,
                         "detections": out,
                     }));
                 }

@@ -271,6 +271,30 @@ fn vision_renders_frames_and_detects_fences_in_them() {
     assert!(dets.iter().any(|d| d["color"] == "Blue"), "{v}");
     let o = skibot(&["vision", "detect", "/nonexistent.png"]);
     assert_eq!(o.status.code(), Some(2));
+    // the fence's size from a scenario: a fence twice as large is twice as far
+    let big = d.join("big.toml");
+    std::fs::write(&big, "[detector]\nfence = [1.2, 0.8]\n").unwrap();
+    let o = skibot(&[
+        "vision",
+        "detect",
+        first.to_str().unwrap(),
+        "--scenario",
+        big.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let w: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let near = dets[0]["distance"].as_f64().unwrap();
+    let far = w[0]["detections"][0]["distance"].as_f64().unwrap();
+    assert!((far / near - 2.0).abs() < 1e-9, "{near} {far}");
+    let o = skibot(&[
+        "vision",
+        "detect",
+        first.to_str().unwrap(),
+        "--fov-deg",
+        "nan",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--fov-deg"));
     let o = skibot(&["vision", "eval", "--frames", "20"]);
     assert!(o.status.success());
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
