@@ -361,6 +361,29 @@ pub fn write_index(
             "<a href=\"{f}.svg\"><img src=\"{f}.png\" alt=\"{f}\"></a>\n"
         ));
     }
+    // the run's kept camera and chase frames, side by side where both were kept
+    let mut frames: Vec<String> = std::fs::read_dir(dir.join("frames"))
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.ends_with(".png"))
+                .collect()
+        })
+        .unwrap_or_default();
+    frames.sort_by(|a, b| {
+        let key = |n: &str| n.rsplit('_').next().unwrap_or("").to_string();
+        key(a).cmp(&key(b)).then(a.cmp(b))
+    });
+    if !frames.is_empty() {
+        html.push_str("<h2>Frames</h2>\n<div>\n");
+        for f in &frames {
+            let f = esc(f);
+            html.push_str(&format!(
+                "<img src=\"frames/{f}\" alt=\"{f}\" title=\"{f}\" style=\"display:inline-block;margin:2px\">\n"
+            ));
+        }
+        html.push_str("</div>\n");
+    }
     html.push_str("</body></html>\n");
     let path = dir.join("index.html");
     std::fs::write(&path, html).map_err(|source| ReportError::Io {
