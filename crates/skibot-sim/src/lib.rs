@@ -270,7 +270,11 @@ impl Simulation {
             v.render_camera(&self.scenario, &self.plant);
         }
         if self.scenario.render.annotate {
-            v.annotated.clone_from(&v.image);
+            // field by field: a derived clone_from would allocate a new buffer
+            v.annotated.width = v.image.width;
+            v.annotated.height = v.image.height;
+            v.annotated.rgb.clear();
+            v.annotated.rgb.extend_from_slice(&v.image.rgb);
             skibot_vision::annotate(&mut v.annotated, &v.detections);
             return Some(&v.annotated);
         }

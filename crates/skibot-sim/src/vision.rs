@@ -74,12 +74,15 @@ impl Vision {
         // grow the renderer's buffers now, so that the run allocates nothing
         let cam = Camera::new(&s.camera, Pose::default());
         renderer.render(&cam, &scene, &s.light, 0, &mut image);
+        let mut detector = Detector::new(&s.detector);
+        let mut detections = Vec::with_capacity(256);
+        detector.detect(&image, &cam, &mut detections);
         Self {
             scene,
             renderer,
             image,
-            detector: skibot_vision::Detector::new(&s.detector),
-            detections: Vec::with_capacity(256),
+            detector,
+            detections,
             tracker: GateTracker::new(&s.tracker),
             frame: 0,
             pending: Perception::default(),

@@ -29,8 +29,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The counter is global: the tests take turns.
+static TURN: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn ticks_do_not_allocate() {
+    let _turn = TURN.lock().unwrap_or_else(|e| e.into_inner());
     let s = skibot_sim::Scenario::default();
     let terrain = s.validate(Path::new("."), "default").unwrap();
     let mut sim = skibot_sim::Simulation::new(&s, terrain);
@@ -53,4 +57,35 @@ fn ticks_do_not_allocate() {
         after - before
     );
     assert!(log.len() > 1_000_000);
+}
+
+#[test]
+fn vision_ticks_do_not_allocate() {
+    let _turn = TURN.lock().unwrap_or_else(|e| e.into_inner());
+    // rendering, detecting and tracking at 30 Hz from the first tick, with kept frames rendered
+    // too (their PNG encoding is the caller's)
+    let s = skibot_sim::Scenario::from_toml(
+        "[perception]\nsource = \"vision\"\n[render]\nannotate = true\n",
+        "vision",
+    )
+    .unwrap();
+    let terrain = s.validate(Path::new("."), "vision").unwrap();
+    let mut sim = skibot_sim::Simulation::new(&s, terrain);
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let mut frames = 0;
+    for k in 0..6000 {
+        sim.step().unwrap();
+        if k % 500 == 0 {
+            frames += sim.render_camera().map_or(0, |_| 1);
+            frames += sim.render_chase().map_or(0, |_| 1);
+        }
+    }
+    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    assert_eq!(frames, 24);
+    assert_eq!(
+        after - before,
+        0,
+        "6000 ticks with vision allocated {} times",
+        after - before
+    );
 }

@@ -127,6 +127,10 @@ impl Detector {
         self.class.resize(n, 0);
         self.seen.clear();
         self.seen.resize(n, false);
+        // room for a blob as large as the image: no allocation once the buffers have grown
+        if self.stack.capacity() < n {
+            self.stack.reserve(n - self.stack.len());
+        }
         let k = Thresholds {
             margin: self.p.chroma_margin as f32,
             blue_hue: (240.0 - self.p.blue_max_hue_deg) as f32,
