@@ -428,6 +428,12 @@ impl Scenario {
         c.positive("tracker.max_distance_m", t.max_distance_m);
         let r = &self.render;
         c.within("render.ground_cell_m", r.ground_cell_m, 0.01, 10.0);
+        c.within(
+            "render.surface_tolerance_px",
+            r.surface_tolerance_px,
+            0.05,
+            10.0,
+        );
         c.positive("render.tree_spacing_m", r.tree_spacing_m);
         c.within("render.markers_per_m", r.markers_per_m, 0.0, 10.0);
         c.positive("render.chase_distance_m", r.chase_distance_m);

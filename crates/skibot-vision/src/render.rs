@@ -43,6 +43,10 @@ pub struct RenderParams {
     /// Cell of the heightfield the renderer samples from the terrain, m (0.1: the terrain's
     /// irregularities down to their shortest wavelength, 0.5 m).
     pub ground_cell_m: f64,
+    /// How far the drawn snow may lie from the heightfield, px (0.5): where the reference
+    /// plane's hit is farther off, the hit is refined on the grid. 1 px renders a default
+    /// vision run about a fifth faster.
+    pub surface_tolerance_px: f64,
     /// Trees and coloured markers beside the course (true).
     pub distractors: bool,
     /// Mean spacing of the trees along the slope, m (6).
@@ -66,6 +70,7 @@ impl Default for RenderParams {
     fn default() -> Self {
         Self {
             ground_cell_m: 0.1,
+            surface_tolerance_px: 0.5,
             distractors: true,
             tree_spacing_m: 6.0,
             markers_per_m: 1.0 / 15.0,
@@ -342,6 +347,8 @@ pub struct Scene {
     /// Coloured markers that are not gates: position, and whether orange (else dark blue, tall
     /// and thin like a person).
     pub markers: Vec<([f64; 2], bool)>,
+    /// How far the drawn snow may lie from the heightfield, px.
+    pub surface_tolerance_px: f64,
 }
 
 impl Scene {
@@ -354,6 +361,7 @@ impl Scene {
             fences,
             trees: Vec::new(),
             markers: Vec::new(),
+            surface_tolerance_px: 0.5,
         }
     }
 
@@ -366,6 +374,7 @@ impl Scene {
         seed: u64,
     ) -> Self {
         let mut s = Self::new(ground, fences);
+        s.surface_tolerance_px = p.surface_tolerance_px;
         if !p.distractors {
             return s;
         }
@@ -524,7 +533,8 @@ impl Renderer {
         // the camera's height below the plane (negative above it): the plane along the ray
         // r is hit at s = h0 / (n . r), n = (-b_x, -b_y, 1)
         let h0 = pa + bx * p[0] + by * p[1] - p[2];
-        let half_px = 0.5 / cam.focal;
+        // the tolerance on the snow's place, as a height per metre of depth
+        let half_px = scene.surface_tolerance_px.clamp(0.01, 100.0) / cam.focal;
         let lod = g.levels.first().map_or(0.0, |l| 2.0 / (cam.focal * l.cell));
         let (se, ce) = light.sun_elevation_deg.to_radians().sin_cos();
         let (sa, ca) = light.sun_azimuth_deg.to_radians().sin_cos();
