@@ -14,6 +14,7 @@ import sys
 
 import mujoco
 import numpy as np
+from report import finish
 
 
 def main(d):
@@ -23,7 +24,6 @@ def main(d):
     spec = cases["tolerances"]
     worst = {"forward": 0.0, "inverse": 0.0, "com": 0.0}
     total_mass = float(model.body_subtreemass[0])
-    mass_err = abs(total_mass - cases["total_mass"])
     for i, c in enumerate(cases["cases"]):
         model.opt.gravity[:] = [0.0, c["field"][0], c["field"][1]]
         model.dof_armature[:] = c["armature"]
@@ -46,17 +46,7 @@ def main(d):
             print(f"case {i}: forward {err_f:.3e} inverse {err_i:.3e} com {err_c:.3e}")
             print(f"  ours qdd {c['qdd']}\n  mujoco   {list(data.qacc)}")
             return 1
-    print(
-        f"mujoco {mujoco.__version__}: {len(cases['cases'])} states; "
-        f"max |qdd - mujoco| {worst['forward']:.2e} (tol {spec['forward']:.0e}), "
-        f"max |tau - mujoco| {worst['inverse']:.2e} (tol {spec['inverse']:.0e}), "
-        f"max |com - mujoco| {worst['com']:.2e} m, total mass {total_mass:.12f} kg "
-        f"(ours {cases['total_mass']:.12f})"
-    )
-    if mass_err > 1e-12:
-        print(f"total mass differs by {mass_err:.3e} kg")
-        return 1
-    return 0
+    return finish("mujoco", mujoco.__version__, cases, worst, total_mass)
 
 
 if __name__ == "__main__":

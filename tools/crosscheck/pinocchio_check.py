@@ -14,6 +14,7 @@ import json
 import sys
 
 import numpy as np
+from report import finish
 import pinocchio as pin
 
 # skibot's generalised coordinates, in its order
@@ -29,7 +30,6 @@ def main(d):
     spec = cases["tolerances"]
     worst = {"forward": 0.0, "inverse": 0.0, "com": 0.0}
     total_mass = sum(i.mass for i in model.inertias)
-    mass_err = abs(total_mass - cases["total_mass"])
 
     def to_pin(v):
         out = np.zeros(model.nv)
@@ -62,17 +62,7 @@ def main(d):
             print(f"case {i}: forward {err_f:.3e} inverse {err_i:.3e} com {err_c:.3e}")
             print(f"  ours qdd {c['qdd']}\n  pinocchio {list(qdd)}")
             return 1
-    print(
-        f"pinocchio {pin.__version__}: {len(cases['cases'])} states; "
-        f"max |qdd - pinocchio| {worst['forward']:.2e} (tol {spec['forward']:.0e}), "
-        f"max |tau - pinocchio| {worst['inverse']:.2e} (tol {spec['inverse']:.0e}), "
-        f"max |com - pinocchio| {worst['com']:.2e} m, total mass {total_mass:.12f} kg "
-        f"(ours {cases['total_mass']:.12f})"
-    )
-    if mass_err > 1e-12:
-        print(f"total mass differs by {mass_err:.3e} kg")
-        return 1
-    return 0
+    return finish("pinocchio", pin.__version__, cases, worst, total_mass)
 
 
 if __name__ == "__main__":
