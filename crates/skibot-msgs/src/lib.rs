@@ -144,6 +144,20 @@ impl Perception {
     /// Largest number of gates one frame reports.
     pub const CAPACITY: usize = 4;
 
+    /// Nothing seen at time `t`: no gates, and the target lost (bearing 0, `max_distance`,
+    /// confidence 0).
+    pub fn nothing(t: f64, max_distance: f64) -> Self {
+        Self {
+            t,
+            target: GateObservation {
+                t,
+                distance: max_distance,
+                ..Default::default()
+            },
+            ..Default::default()
+        }
+    }
+
     /// The valid observations.
     pub fn seen(&self) -> &[GateObservation] {
         &self.gates[..self.count.min(Self::CAPACITY)]

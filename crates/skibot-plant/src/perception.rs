@@ -145,13 +145,7 @@ impl GeometricPerception {
         let n = out.count;
         out.gates[..n].sort_by(|a, b| a.distance.total_cmp(&b.distance));
         out.target = match n {
-            0 => GateObservation {
-                t,
-                bearing: 0.0,
-                distance: self.p.range_m,
-                confidence: 0.0,
-                ..Default::default()
-            },
+            0 => Perception::nothing(t, self.p.range_m).target,
             _ => out.gates[0],
         };
         out

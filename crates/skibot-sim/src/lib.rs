@@ -161,7 +161,7 @@ impl Simulation {
                     },
                 })
                 .collect(),
-            perception: Perception::default(),
+            perception: Perception::nothing(0.0, s.perception.range_m),
             nav: NavDetail::default(),
             vision: (s.perception.source == skibot_plant::perception::Source::Vision
                 || s.render.keep_every > 0

@@ -85,7 +85,7 @@ impl Vision {
             detections,
             tracker: GateTracker::new(&s.tracker),
             frame: 0,
-            pending: Perception::default(),
+            pending: Perception::nothing(0.0, s.tracker.max_distance_m),
             chase: Image::new(w, h),
             annotated: Image::new(w, h),
             quads: Vec::with_capacity(16),

@@ -12,7 +12,7 @@
 //! nearest track ahead; when no track is seen for some frames the target is lost.
 
 use serde::{Deserialize, Serialize};
-use skibot_msgs::{FenceColor, GateObservation};
+use skibot_msgs::{FenceColor, GateObservation, Perception};
 
 use crate::detect::Detection;
 
@@ -187,13 +187,7 @@ impl GateTracker {
             n += 1;
         }
         let target = match n {
-            0 => GateObservation {
-                t,
-                color: FenceColor::Blue,
-                bearing: 0.0,
-                distance: self.p.max_distance_m,
-                confidence: 0.0,
-            },
+            0 => Perception::nothing(t, self.p.max_distance_m).target,
             _ => out[0],
         };
         (n, target)
