@@ -223,3 +223,40 @@ fn kept_frames_are_the_same_for_the_same_seed() {
     other.seed = 2;
     assert_ne!(a, frames(&other));
 }
+
+#[test]
+fn extreme_but_valid_camera_and_light_settings_run_without_panic() {
+    // the edges of what validation accepts, one at a time, for a second of a vision run
+    for extra in [
+        "[camera]\nwidth = 16\nheight = 16\n",
+        "[camera]\nwidth = 1024\nheight = 16\nfov_deg = 170.0\n",
+        "[camera]\nfov_deg = 1.0\npitch_deg = -60.0\n",
+        "[camera]\npitch_deg = 60.0\n",
+        "[light]\nexposure = 0.0\nnoise = 50.0\n",
+        "[light]\nexposure = 10.0\nsun_elevation_deg = -90.0\novercast = 1.0\n",
+        "[render]\nground_cell_m = 10.0\nsurface_tolerance_px = 0.05\ndistractors = false\n",
+        "[render]\ntree_spacing_m = 0.1\nmarkers_per_m = 10.0\nkeep_every = 1\nchase_every = 1\nannotate = true\n",
+        "[detector]\nmin_pixels = 1\naspect = [0.01, 100.0]\n",
+        "[tracker]\nlost_after_frames = 1\ngain_growing = 0.0\ngain_shrinking = 1.0\n",
+    ] {
+        let text = format!("[perception]\nsource = \"vision\"\n[sim]\nduration_s = 1.0\n{extra}");
+        let mut s = Scenario::from_toml(&text, "edge").unwrap_or_else(|e| panic!("{extra}: {e}"));
+        s.resolve();
+        let terrain = s
+            .validate(Path::new("."), "edge")
+            .unwrap_or_else(|e| panic!("{extra}: {e}"));
+        let mut sim = Simulation::new(&s, terrain);
+        let mut frames = 0;
+        let sum = sim
+            .run_with_frames::<Vec<u8>>(None, |_| {}, |_, _, img| {
+                assert_eq!(img.rgb.len(), img.width * img.height);
+                frames += 1;
+                Ok(())
+            })
+            .expect("runs");
+        assert!(sum.time_s > 0.9, "{extra}: {sum:?}");
+        if extra.contains("keep_every = 1") {
+            assert!(frames >= 58, "{frames}");
+        }
+    }
+}
