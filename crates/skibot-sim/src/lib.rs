@@ -244,14 +244,6 @@ impl Simulation {
         Ok(&self.record)
     }
 
-    /// The camera's last rendered frame and its number, when perception is vision.
-    pub fn camera_frame(&self) -> Option<(u64, &skibot_vision::Image)> {
-        self.vision
-            .as_ref()
-            .filter(|_| self.scenario.perception.source == PerceptionSource::Vision)
-            .map(|v| (v.frame, &v.image))
-    }
-
     /// The robot camera's true pose now (the world's, not what the robot knows).
     pub fn camera_pose(&self) -> skibot_vision::Pose {
         Vision::camera_pose(&self.scenario, &self.plant)

@@ -126,8 +126,10 @@ fn vision_sees_with_the_robots_own_roll_and_reports_lost_gates_as_the_paper_does
     let (mut n, mut err2, mut worst) = (0usize, 0.0, 0.0f64);
     let (mut lost, mut tracked) = (0usize, 0usize);
     let mut dist_err: Vec<f64> = Vec::new();
+    let mut detected = 0;
     while sim.outcome().is_none() {
         let r = *sim.step().expect("steps");
+        detected += sim.detections().len();
         if r.tick.is_multiple_of(100) {
             // the detector's expected image roll, theta + q3 + psi from the lower level's
             // report, against the camera's true roll
@@ -180,6 +182,7 @@ fn vision_sees_with_the_robots_own_roll_and_reports_lost_gates_as_the_paper_does
         dist_err.len()
     );
     assert!(dist_err.len() > tracked / 2);
+    assert!(detected > 0);
     assert!(median < 0.06, "median distance error {median}");
     assert!(rms < 1.5f64.to_radians(), "rms {}", rms.to_degrees());
     // the next gate is out of sight in turns and while it is too far to make out

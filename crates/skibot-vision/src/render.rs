@@ -413,10 +413,6 @@ impl Rng {
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
     }
-    /// Roughly normal (sum of uniforms).
-    pub fn gauss(&mut self) -> f64 {
-        (self.uniform() + self.uniform() + self.uniform() + self.uniform() - 2.0) * 1.732
-    }
 }
 
 /// An RGB image, row-major.
@@ -438,14 +434,6 @@ impl Image {
             height,
             rgb: vec![[0; 3]; width * height],
         }
-    }
-    /// The image as binary PPM (P6).
-    pub fn to_ppm(&self) -> Vec<u8> {
-        let mut out = format!("P6\n{} {}\n255\n", self.width, self.height).into_bytes();
-        for p in &self.rgb {
-            out.extend_from_slice(p);
-        }
-        out
     }
     /// The pixels as one byte slice, `r g b r g b ...`.
     pub fn bytes(&self) -> &[u8] {
