@@ -802,6 +802,9 @@ impl Background {
             todo,
             cols,
         } = scratch;
+        // slices of the row's length: the indexing below needs no bounds checks
+        let (ss, xs, ys) = (&mut ss[..w], &mut xs[..w], &mut ys[..w]);
+        let (gxs, gys, cols) = (&mut gxs[..w], &mut gys[..w], &cols[..w]);
         for v in 0..h {
             let rv = [
                 r0[0] + v as f64 * dv[0],
