@@ -14,7 +14,7 @@ import sys
 
 import mujoco
 import numpy as np
-from report import finish
+from report import case_fails, finish
 
 
 def main(d):
@@ -42,9 +42,7 @@ def main(d):
         expect = np.array(c["tau_inv"]) - np.array(c["armature_velocity_force"])
         err_i = np.max(np.abs(data.qfrc_inverse - expect))
         worst["inverse"] = max(worst["inverse"], err_i)
-        if err_f > spec["forward"] or err_i > spec["inverse"] or err_c > spec["com"]:
-            print(f"case {i}: forward {err_f:.3e} inverse {err_i:.3e} com {err_c:.3e}")
-            print(f"  ours qdd {c['qdd']}\n  mujoco   {list(data.qacc)}")
+        if case_fails(i, (err_f, err_i, err_c), spec, c["qdd"], data.qacc, "mujoco"):
             return 1
     return finish("mujoco", mujoco.__version__, cases, worst, total_mass)
 

@@ -14,7 +14,7 @@ import json
 import sys
 
 import numpy as np
-from report import finish
+from report import case_fails, finish
 import pinocchio as pin
 
 # skibot's generalised coordinates, in its order
@@ -58,9 +58,7 @@ def main(d):
         com = pin.centerOfMass(model, data, q)
         err_c = max(abs(com[1] - c["com"][0]), abs(com[2] - c["com"][1]))
         worst["com"] = max(worst["com"], err_c)
-        if err_f > spec["forward"] or err_i > spec["inverse"] or err_c > spec["com"]:
-            print(f"case {i}: forward {err_f:.3e} inverse {err_i:.3e} com {err_c:.3e}")
-            print(f"  ours qdd {c['qdd']}\n  pinocchio {list(qdd)}")
+        if case_fails(i, (err_f, err_i, err_c), spec, c["qdd"], qdd, "pinocchio"):
             return 1
     return finish("pinocchio", pin.__version__, cases, worst, total_mass)
 

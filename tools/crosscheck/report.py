@@ -1,4 +1,15 @@
-"""The summary both cross-checks print, and their verdict on the total mass."""
+"""What both cross-checks print: a failing case, and the summary with the verdict on the total
+mass."""
+
+
+def case_fails(i, errors, spec, ours, theirs, engine):
+    """Whether case `i` exceeds a tolerance (`errors`: forward, inverse, com); prints it if so."""
+    err_f, err_i, err_c = errors
+    if err_f > spec["forward"] or err_i > spec["inverse"] or err_c > spec["com"]:
+        print(f"case {i}: forward {err_f:.3e} inverse {err_i:.3e} com {err_c:.3e}")
+        print(f"  ours qdd {list(ours)}\n  {engine} {list(theirs)}")
+        return True
+    return False
 
 
 def finish(engine, version, cases, worst, total_mass):

@@ -113,7 +113,6 @@ impl Simulation {
             joint_limits: true,
         };
         let c = &s.course;
-        let plant_terrain = pm.terrain.clone();
         let plant = Plant::new(
             pm,
             [c.start_x_m, c.start_y_m],
@@ -128,7 +127,6 @@ impl Simulation {
         Self {
             scenario: s.clone(),
             model,
-            plant,
             sensors,
             controller,
             dt,
@@ -163,10 +161,8 @@ impl Simulation {
                 .collect(),
             perception: Perception::nothing(0.0, s.perception.range_m),
             nav: NavDetail::default(),
-            vision: (s.perception.source == skibot_plant::perception::Source::Vision
-                || s.render.keep_every > 0
-                || s.render.chase_every > 0)
-                .then(|| Vision::new(s, &plant_terrain)),
+            vision: s.renders().then(|| Vision::new(s, &plant.model.terrain)),
+            plant,
         }
     }
 

@@ -372,6 +372,13 @@ impl Scenario {
         toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialise the scenario: {e}\n"))
     }
 
+    /// Whether a run renders camera frames: for vision perception, or to keep frames.
+    pub fn renders(&self) -> bool {
+        self.perception.source == skibot_plant::perception::Source::Vision
+            || self.render.keep_every > 0
+            || self.render.chase_every > 0
+    }
+
     /// The camera, light, detector, tracker and renderer sections.
     fn check_vision(&self, c: &mut Checker) {
         let cam = &self.camera;
@@ -541,10 +548,7 @@ impl Scenario {
         })?;
         let mut c = Checker::new();
         self.course.check("course", Some(&terrain), &mut c);
-        let renders = self.perception.source == skibot_plant::perception::Source::Vision
-            || self.render.keep_every > 0
-            || self.render.chase_every > 0;
-        if renders {
+        if self.renders() {
             // the renderer samples the whole terrain into its heightfield
             let e = terrain.extent;
             let cell = self.render.ground_cell_m;

@@ -24,7 +24,7 @@ pub struct TrackerParams {
     pub gain_growing: f64,
     /// Gain on a measurement that makes the fence smaller (farther) than predicted (0.25;
     /// lower gains bias the distances near: 0.1 gave a median error of -2.8 % against -1.7 %
-    /// on a default run with vision).
+    /// on a default run with vision, seed 3).
     pub gain_shrinking: f64,
     /// A detection continues a track of its colour within this bearing, deg (6).
     pub match_bearing_deg: f64,
