@@ -45,6 +45,10 @@ pub struct ControlParams {
     pub gravity_mps2: f64,
     /// Cut-off of the low-pass filter on the local ground inclination, Hz (2).
     pub psi_filter_hz: f64,
+    /// Cross-over of the complementary filter that fuses the gyroscope (above) with the
+    /// inclination unit (below), Hz (0.2). The inclination unit feels the turn's centrifugal
+    /// acceleration; the controller takes it out with its own turn model before fusing.
+    pub tilt_fusion_hz: f64,
     /// Cut-off of the low-pass filter on the GPS speed, Hz (0.5).
     pub speed_filter_hz: f64,
     /// Cut-off of the filter on encoder-differenced rates, Hz (40).
@@ -125,6 +129,7 @@ impl Default for ControlParams {
             compliance: true,
             gravity_mps2: 9.81,
             psi_filter_hz: 2.0,
+            tilt_fusion_hz: 0.2,
             speed_filter_hz: 0.5,
             rate_filter_hz: 40.0,
             stability_threshold: 0.75,
@@ -162,6 +167,7 @@ impl ControlParams {
         let f = |n: &str| format!("{prefix}.{n}");
         c.positive(&f("gravity_mps2"), self.gravity_mps2);
         c.positive(&f("psi_filter_hz"), self.psi_filter_hz);
+        c.positive(&f("tilt_fusion_hz"), self.tilt_fusion_hz);
         c.positive(&f("rate_filter_hz"), self.rate_filter_hz);
         c.positive(&f("speed_filter_hz"), self.speed_filter_hz);
         c.within(
@@ -204,6 +210,7 @@ impl ControlParams {
         c.non_negative(&f("compliance_rate_limit"), self.compliance_rate_limit);
         for (name, v) in [
             ("psi_filter_hz", self.psi_filter_hz),
+            ("tilt_fusion_hz", self.tilt_fusion_hz),
             ("rate_filter_hz", self.rate_filter_hz),
             ("margin_update_hz", self.margin_update_hz),
             ("zmp_observer_hz", self.zmp_observer_hz),
@@ -250,6 +257,7 @@ pub struct LowLevelController {
     p: ControlParams,
     dt: f64,
     a_psi: f64,
+    a_tilt: f64,
     a_rate: f64,
     a_obs: f64,
     margin_every: u64,
@@ -263,6 +271,7 @@ pub struct LowLevelController {
     q3: f64,
     q3_rate: f64,
     psi: f64,
+    roll: f64,
     speed: f64,
     theta_rate_cmd: f64,
     q3_rate_cmd: f64,
@@ -309,6 +318,7 @@ impl LowLevelController {
             p: p.clone(),
             dt,
             a_psi: lowpass_alpha(p.psi_filter_hz, dt),
+            a_tilt: lowpass_alpha(p.tilt_fusion_hz, dt),
             a_rate: lowpass_alpha(p.rate_filter_hz, dt),
             a_obs: if p.zmp_observer_hz > 0.0 {
                 lowpass_alpha(p.zmp_observer_hz, dt)
@@ -325,6 +335,7 @@ impl LowLevelController {
             q3: 0.0,
             q3_rate: 0.0,
             psi: 0.0,
+            roll: 0.0,
             speed: 0.0,
             theta_rate_cmd: 0.0,
             q3_rate_cmd: 0.0,
@@ -482,14 +493,25 @@ impl LowLevelController {
         let theta = legs.inclination(s.encoders[0], s.encoders[1]);
         let lc = 0.5 * (e_l + e_r);
         let q3 = s.encoders[2];
+        // the pelvis roll: the gyroscope fused with the inclination unit, whose reading leans
+        // with the turn's centrifugal acceleration (taken out with the controller's own turn
+        // model at the measured inclination and speed)
+        let g = p.gravity_mps2;
+        let centripetal = self.model.ski.curvature(theta) * self.speed * self.speed;
+        let (sp, cp) = self.psi.sin_cos();
+        let lean = (g * sp + centripetal).atan2(g * cp) - self.psi;
+        let roll_ref = s.inclination - lean;
         if self.started {
             let ar = self.a_rate;
             self.theta_rate += ar * ((theta - self.theta) / dt - self.theta_rate);
             self.lc_rate += ar * ((lc - self.lc) / dt - self.lc_rate);
             self.q3_rate += ar * ((q3 - self.q3) / dt - self.q3_rate);
-            self.psi += self.a_psi * ((s.inclination - theta) - self.psi);
+            self.roll += s.gyro_rate * dt;
+            self.roll += self.a_tilt * (roll_ref - self.roll);
+            self.psi += self.a_psi * ((self.roll - theta) - self.psi);
         } else {
-            self.psi = s.inclination - theta;
+            self.roll = roll_ref;
+            self.psi = roll_ref - theta;
         }
         self.theta = theta;
         self.lc = lc;

@@ -1,13 +1,16 @@
 //! The simulated robot on the slope: everything the controllers may not see.
 //!
-//! Per sub-step the plant (1) places the snow frame S on the path `(X, Y, phi)` and computes the
-//! effective acceleration field of the lateral plane (gravity projected on `b` and `n`, the
-//! centrifugal term `v^2/R` of eq. 10 and the frame's normal acceleration); (2) meets the snow
-//! under each ski's own world position (base surface plus irregularities) with a unilateral
-//! spring-damper and a bounded, elastic-plastic edge grip; (3) runs the motion controllers and DC
-//! motors; (4) solves the lateral-plane multibody dynamics; (5) advances the path by the carving
-//! model: `dphi/dt` from the edging angle through eq. (1) (eq. 23), `dv/dt` from gravity along the
-//! path, snow friction on the summed normal force and air drag, `dX/dt = v cos(phi)` (eq. 21).
+//! Per sub-step the plant (1) places the snow frame S on the path `(X, Y, phi)`; (2) meets the
+//! snow under each ski (base surface plus irregularities, averaged over the ski's length so that
+//! bumps shorter than the ski are bridged) with a unilateral spring-damper, and holds the skis'
+//! common lateral motion with a bounded, elastic-plastic edge grip shared by load; (3) takes the
+//! path curvature from the carving model, eq. (1) through eq. (23), as far as the edges can carry
+//! the turn's side force (beyond it the skis skid and the turn opens) and computes the effective
+//! acceleration field of the lateral plane (gravity projected on `b` and `n`, the centrifugal
+//! term `v^2/R` of eq. 10 and the frame's normal acceleration); (4) runs the motion controllers
+//! and DC motors; (5) solves the lateral-plane multibody dynamics; (6) advances the path:
+//! `dphi/dt = v kappa`, `dv/dt` from gravity along the path, snow friction on the magnitude of
+//! the contact forces (the turn's load included) and air drag, `dX/dt = v cos(phi)` (eq. 21).
 
 pub mod params;
 pub mod perception;
@@ -18,7 +21,7 @@ use skibot_model::{dof, QVec, RobotModel, Vec2, NQ};
 use skibot_msgs::{MotorCommand, SensorFrame};
 use skibot_world::Terrain;
 
-pub use params::{ContactParams, InitialPose, Integrator, SnowParams};
+pub use params::{ContactParams, EdgeGrip, InitialPose, Integrator, SnowParams};
 pub use sensors::{Measurand, SensorParams, Sensors};
 
 /// Why the run ended early.
@@ -124,8 +127,10 @@ pub struct Truth {
     pub psi: f64,
     /// Base-surface inclination in the lateral plane, rad.
     pub psi_base: f64,
-    /// Path curvature, 1/m (positive left).
+    /// Path curvature, 1/m (positive left): the carving curvature as far as the edges carry it.
     pub curvature: f64,
+    /// Curvature the carving skis would trace at `theta` (eq. 1 blended into skidding), 1/m.
+    pub carve_curvature: f64,
     /// Acceleration along the path, m/s^2.
     pub accel: f64,
     /// Generalised accelerations.
@@ -226,12 +231,52 @@ impl PlantModel {
     /// it changes under a point of S moving with the skier at speed `v`.
     #[inline]
     fn ground_with_slope(&self, f: &Frame, x: f64, y: f64, lat: f64, v: f64) -> (f64, f64, f64) {
-        let (wx, wy) = (x + lat * f.b[0], y + lat * f.b[1]);
+        self.ground_at(f, x, y, lat, 0.0, v)
+    }
+
+    /// [`PlantModel::ground_with_slope`] at `along` metres ahead of S along `t`.
+    #[inline]
+    fn ground_at(
+        &self,
+        f: &Frame,
+        x: f64,
+        y: f64,
+        lat: f64,
+        along: f64,
+        v: f64,
+    ) -> (f64, f64, f64) {
+        let (wx, wy) = (
+            x + lat * f.b[0] + along * f.t[0],
+            y + lat * f.b[1] + along * f.t[1],
+        );
         let (h, hx, hy) = self.terrain.sample(wx, wy);
-        let g = (h - (f.z0 + lat * f.b[2])) * f.n[2];
+        let g = (h - (f.z0 + lat * f.b[2] + along * f.t[2])) * f.n[2];
         let slope = (hx * f.b[0] + hy * f.b[1] - f.b[2]) * f.n[2];
         let rate = v * (hx * f.t[0] + hy * f.t[1] - f.t[2]) * f.n[2];
         (g, slope, rate)
+    }
+
+    /// The snow under a ski at lateral offset `lat`: height, lateral slope and rate of
+    /// [`PlantModel::ground_with_slope`], averaged (trapezoidal weights) over `contact.ski_samples`
+    /// points spread over the ski's length. A ski free to pitch rests on this mean, so it bridges
+    /// bumps shorter than itself (an average over the length `L` cancels a wavelength of `L`).
+    fn ski_ground(&self, f: &Frame, x: f64, y: f64, lat: f64, v: f64) -> (f64, f64, f64) {
+        let n = self.contact.ski_samples.max(1);
+        if n == 1 {
+            return self.ground_with_slope(f, x, y, lat, v);
+        }
+        let len = self.robot.ski.length;
+        let (mut g, mut slope, mut rate) = (0.0, 0.0, 0.0);
+        let step = len / (n - 1) as f64;
+        for i in 0..n {
+            let w = if i == 0 || i == n - 1 { 0.5 } else { 1.0 };
+            let (gi, si, ri) = self.ground_at(f, x, y, lat, -0.5 * len + i as f64 * step, v);
+            g += w * gi;
+            slope += w * si;
+            rate += w * ri;
+        }
+        let total = (n - 1) as f64;
+        (g / total, slope / total, rate / total)
     }
 
     fn gear_force(&self, e: f64, knee_torque: f64) -> f64 {
@@ -290,36 +335,54 @@ impl PlantModel {
             force: Vec2::zeros(),
         }; 2];
         let (mut fn_sum, mut theta_w) = (0.0, 0.0);
+        // the edge hold's spring and damper force on each ski, before its bound
+        let mut hold = [0.0; 2];
+        let mut frames = [(Vec2::zeros(), Vec2::zeros()); 2];
         for (k, b) in [dof::LEFT, dof::RIGHT].into_iter().enumerate() {
             let p = kin.origin[b];
             let v = body.point_velocity(kin, b, p, &s.qd);
             // the snow under the ski, its slope, and the rate at which it passes under the ski
-            let (g, slope, g_rate) = self.ground_with_slope(&fr, s.x, s.y, p.x, s.v);
+            let (g, slope, g_rate) = self.ski_ground(&fr, s.x, s.y, p.x, s.v);
             let pen = g - p.y;
             let inv = 1.0 / (1.0 + slope * slope).sqrt();
-            let n_loc = Vec2::new(-slope * inv, inv);
-            let t_loc = Vec2::new(inv, slope * inv);
+            frames[k] = (Vec2::new(-slope * inv, inv), Vec2::new(inv, slope * inv));
             let mut f_n = 0.0;
-            let mut f_t = 0.0;
             if pen > 0.0 {
                 f_n = (cp.stiffness_npm * pen + cp.damping_nspm * (g_rate - v.y)).max(0.0);
-                let bound = cp.lateral_friction * f_n;
-                f_t = (-cp.lateral_stiffness_npm * (p.x - anchor[k])
-                    - cp.lateral_damping_nspm * v.x)
-                    .clamp(-bound, bound);
+                hold[k] =
+                    -cp.lateral_stiffness_npm * (p.x - anchor[k]) - cp.lateral_damping_nspm * v.x;
             }
-            ext[k] = PointForce {
-                body: b,
-                point: p,
-                force: n_loc * f_n + t_loc * f_t,
-            };
             truth.normal[k] = f_n;
-            truth.lateral[k] = f_t;
             truth.point[k] = [p.x, p.y];
             truth.ground[k] = g;
             truth.ground_slope[k] = slope;
             fn_sum += f_n;
             theta_w += f_n * (s.q[dof::ROLL] - slope.atan());
+        }
+        // the edges' side forces: each ski on its own, or the common hold shared by load
+        match cp.edge_grip {
+            EdgeGrip::PerSki => {
+                for k in 0..2 {
+                    let bound = cp.lateral_friction * truth.normal[k];
+                    truth.lateral[k] = hold[k].clamp(-bound, bound);
+                }
+            }
+            EdgeGrip::Common if fn_sum > 0.0 => {
+                let bound = cp.lateral_friction * fn_sum;
+                let total = (hold[0] + hold[1]).clamp(-bound, bound);
+                for k in 0..2 {
+                    truth.lateral[k] = total * truth.normal[k] / fn_sum;
+                }
+            }
+            EdgeGrip::Common => truth.lateral = [0.0; 2],
+        }
+        for (k, b) in [dof::LEFT, dof::RIGHT].into_iter().enumerate() {
+            let (n_loc, t_loc) = frames[k];
+            ext[k] = PointForce {
+                body: b,
+                point: kin.origin[b],
+                force: n_loc * truth.normal[k] + t_loc * truth.lateral[k],
+            };
         }
         // actuators, joint friction and end stops
         let rp = &self.robot.params;
@@ -350,22 +413,36 @@ impl PlantModel {
         // the effective field of the lateral plane
         let gmag = self.snow.gravity_mps2;
         let theta = if fn_sum > 0.0 { theta_w / fn_sum } else { 0.0 };
-        let kappa = if fn_sum > 0.0 {
+        let carve = if fn_sum > 0.0 {
             self.robot.ski.curvature(theta)
         } else {
             0.0
         };
         let v2 = s.v * s.v;
+        // eq. (23) as far as the edges carry it: the snow's side force on the robot,
+        // m (g b_z + kappa v^2), is bounded by lateral_friction times the summed normal force;
+        // beyond it the skis skid and the turn opens
+        let m = body.total_mass;
+        let kappa = if v2 > 1e-6 {
+            let cap = cp.lateral_friction * fn_sum / m;
+            let gb = gmag * fr.b[2];
+            carve.clamp((-cap - gb) / v2, ((cap - gb) / v2).max((-cap - gb) / v2))
+        } else {
+            carve
+        };
         let kn = self.normal_curvature(&fr, s.x, s.y);
         let field = Vec2::new(-gmag * fr.b[2] - kappa * v2, -gmag * fr.n[2] - kn * v2);
         let qdd = body
             .forward_dynamics_with(kin, &s.q, &s.qd, &tau, field, &ext)
             .ok_or("mass matrix not positive definite")?;
         // the path: eqs. (21)-(23) on the surface
-        let m = body.total_mass;
         let drag = 0.5 * self.snow.air_density_kgm3 * self.snow.drag_area_m2 * v2;
+        // friction on the magnitude of each ski's contact force: the turn's side load counts
         let fric = if s.v > 0.0 {
-            self.snow.friction * fn_sum
+            self.snow.friction
+                * (0..2)
+                    .map(|k| truth.normal[k].hypot(truth.lateral[k]))
+                    .sum::<f64>()
         } else {
             0.0
         };
@@ -397,6 +474,7 @@ impl PlantModel {
         let snow_line = (truth.ground[0] - truth.ground[1]) / (p[0].x - p[1].x);
         truth.psi = truth.psi_base + snow_line.atan();
         truth.curvature = kappa;
+        truth.carve_curvature = carve;
         truth.accel = accel;
         truth.qdd = qdd;
         Ok((d, truth))
@@ -450,8 +528,8 @@ impl Plant {
         for _ in 0..3 {
             let kin = model.robot.body.kinematics(&q);
             let (pl, pr) = (kin.origin[dof::LEFT], kin.origin[dof::RIGHT]);
-            let gl = model.ground(&fr, start[0], start[1], pl.x);
-            let gr = model.ground(&fr, start[0], start[1], pr.x);
+            let gl = model.ski_ground(&fr, start[0], start[1], pl.x, 0.0).0;
+            let gr = model.ski_ground(&fr, start[0], start[1], pr.x, 0.0).0;
             let tilt = ((gl - gr) / (pl.x - pr.x)).atan();
             let (s, c) = tilt.sin_cos();
             q = q0;
@@ -461,9 +539,22 @@ impl Plant {
             q[dof::Z] = s * y + c * z + 0.5 * (gl + gr) - sink;
             q[dof::ROLL] = q0[dof::ROLL] + tilt;
         }
+        // moving with the snow as it passes under the skis: rising and rolling at its rates, so
+        // that the first contact is the resting one
+        let mut qd = [0.0; NQ];
+        {
+            let kin = model.robot.body.kinematics(&q);
+            let (pl, pr) = (kin.origin[dof::LEFT], kin.origin[dof::RIGHT]);
+            let rl = model.ski_ground(&fr, start[0], start[1], pl.x, speed).2;
+            let rr = model.ski_ground(&fr, start[0], start[1], pr.x, speed).2;
+            let roll_rate = (rl - rr) / (pl.x - pr.x);
+            qd[dof::ROLL] = roll_rate;
+            // the pelvis origin's rise such that both feet follow the snow
+            qd[dof::Z] = 0.5 * (rl + rr) - roll_rate * 0.5 * (pl.x + pr.x - 2.0 * q[dof::Y]);
+        }
         let c = Continuous {
             q,
-            qd: [0.0; NQ],
+            qd,
             x: start[0],
             y: start[1],
             phi: heading,
@@ -499,8 +590,15 @@ impl Plant {
         let up = |b: usize| -kin.axis[b];
         let along = |k: usize, b: usize| s.truth.contact_force(k).dot(&up(b));
         let fr = self.model.frame(s.c.x, s.c.y, s.c.phi);
+        // the specific force at the pelvis in S: its acceleration against the effective field
+        let sf = (
+            s.truth.qdd[dof::Y] - s.truth.field[0],
+            s.truth.qdd[dof::Z] - s.truth.field[1],
+        );
+        let apparent = sf.0.atan2(sf.1) - s.truth.psi_base;
         Measurand {
             t: s.t,
+            roll_apparent: roll + apparent,
             joints: [
                 legs.knee_angle(s.c.q[dof::LEFT]),
                 legs.knee_angle(s.c.q[dof::RIGHT]),
@@ -610,16 +708,37 @@ impl Plant {
         // the edge grip's anchors slide where the grip saturates, and let go off the snow
         let kin = m.robot.body.kinematics(&next.q);
         let cp = &m.contact;
-        for (k, b) in [dof::LEFT, dof::RIGHT].into_iter().enumerate() {
-            let x = kin.origin[b].x;
-            if truth.normal[k] <= 0.0 {
-                self.state.anchor[k] = x;
-            } else {
-                let bound = cp.lateral_friction * truth.normal[k];
-                let spring = -cp.lateral_stiffness_npm * (x - self.state.anchor[k]);
-                if spring.abs() > bound {
-                    self.state.anchor[k] = x + spring.signum() * bound / cp.lateral_stiffness_npm;
+        let x = [kin.origin[dof::LEFT].x, kin.origin[dof::RIGHT].x];
+        let k_lat = cp.lateral_stiffness_npm;
+        match cp.edge_grip {
+            EdgeGrip::PerSki => {
+                for k in 0..2 {
+                    if truth.normal[k] <= 0.0 {
+                        self.state.anchor[k] = x[k];
+                    } else {
+                        let bound = cp.lateral_friction * truth.normal[k];
+                        let spring = -k_lat * (x[k] - self.state.anchor[k]);
+                        if spring.abs() > bound {
+                            self.state.anchor[k] = x[k] + spring.signum() * bound / k_lat;
+                        }
+                    }
                 }
+            }
+            EdgeGrip::Common => {
+                // the hold is on the skis' common motion: the anchors keep the feet's spacing
+                let fn_sum = truth.normal[0] + truth.normal[1];
+                let mid = 0.5 * (x[0] + x[1]);
+                let mut a = 0.5 * (self.state.anchor[0] + self.state.anchor[1]);
+                if fn_sum <= 0.0 {
+                    a = mid;
+                } else {
+                    let bound = cp.lateral_friction * fn_sum;
+                    let spring = -2.0 * k_lat * (mid - a);
+                    if spring.abs() > bound {
+                        a = mid + spring.signum() * bound / (2.0 * k_lat);
+                    }
+                }
+                self.state.anchor = [a + x[0] - mid, a + x[1] - mid];
             }
         }
         self.state.distance += h * s0.v;
@@ -678,7 +797,7 @@ impl Plant {
         let fr = m.frame(s.c.x, s.c.y, s.c.phi);
         for (k, b) in [dof::LEFT, dof::RIGHT].into_iter().enumerate() {
             let p = kin.origin[b];
-            let pen = m.ground(&fr, s.c.x, s.c.y, p.x) - p.y;
+            let pen = m.ski_ground(&fr, s.c.x, s.c.y, p.x, 0.0).0 - p.y;
             if pen > 0.0 {
                 e += 0.5 * m.contact.stiffness_npm * pen * pen;
                 let dx = p.x - s.anchor[k];

@@ -61,6 +61,27 @@ pub struct ContactParams {
     /// A fall: one ski off the snow and the line between the feet tipped past this angle from
     /// the snow, deg (20).
     pub fall_tip_deg: f64,
+    /// Points along each ski at which the snow is sampled and averaged, spread evenly over the
+    /// ski's length `ski.length_m` (5; 1 meets the snow at the foot only). The ski is free to
+    /// pitch over its length, so it rests on the snow's mean under it: bumps shorter than the
+    /// ski are bridged.
+    pub ski_samples: usize,
+    /// How the two edges hold laterally: `common` (the default) holds the skis' common lateral
+    /// motion and shares the side force by load, so the legs changing the inclination do not
+    /// squeeze the skis against their own anchors; `per_ski` anchors each ski on its own (the
+    /// conservative variant the energy test uses).
+    pub edge_grip: EdgeGrip,
+}
+
+/// How the edges hold the skis laterally (`contact.edge_grip`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EdgeGrip {
+    /// One elastic-plastic hold on the skis' common lateral motion, bounded by
+    /// `lateral_friction` times the summed normal force and shared between the skis by load.
+    Common,
+    /// Each ski anchored by its own elastic-plastic hold, bounded by its own normal force.
+    PerSki,
 }
 
 impl Default for ContactParams {
@@ -72,6 +93,8 @@ impl Default for ContactParams {
             lateral_stiffness_npm: 3e4,
             lateral_damping_nspm: 300.0,
             fall_tip_deg: 20.0,
+            ski_samples: 5,
+            edge_grip: EdgeGrip::Common,
         }
     }
 }
@@ -101,6 +124,13 @@ impl ContactParams {
             1.0,
             89.0,
         );
+        if self.ski_samples == 0 || self.ski_samples > 64 {
+            c.fail(
+                &format!("{prefix}.ski_samples"),
+                self.ski_samples as f64,
+                "must be 1 to 64",
+            );
+        }
     }
 }
 

@@ -24,6 +24,11 @@ pub struct SensorParams {
     pub gyro_bias_walk: f64,
     /// Inclination unit white noise, rad per sample (0.002).
     pub inclination_noise_rad: f64,
+    /// The inclination unit measures the pelvis roll against the specific force it feels
+    /// (gravity with the turn's centrifugal and the body's own accelerations), as an
+    /// accelerometer does (true); false gives the roll against true gravity (an ideal
+    /// inclinometer).
+    pub inclination_specific_force: bool,
     /// Inclination unit drift (random walk), rad per sqrt(s) (2e-4).
     pub inclination_drift: f64,
     /// Force sensor white noise, N per sample (paper-like 5).
@@ -46,6 +51,7 @@ impl Default for SensorParams {
             gyro_bias_rad_s: 0.003,
             gyro_bias_walk: 1e-4,
             inclination_noise_rad: 0.002,
+            inclination_specific_force: true,
             inclination_drift: 2e-4,
             force_noise_n: 5.0,
             force_spike_rate_hz: 0.5,
@@ -91,6 +97,8 @@ pub struct Measurand {
     pub joints: [f64; 3],
     /// Pelvis roll against the horizontal, rad.
     pub roll: f64,
+    /// Pelvis roll against the plane normal to the specific force the pelvis feels, rad.
+    pub roll_apparent: f64,
     /// Its rate, rad/s.
     pub roll_rate: f64,
     /// Forces along the legs, left and right, N.
@@ -168,7 +176,12 @@ impl Sensors {
         self.gyro_bias += p.gyro_bias_walk * sq * gauss(&mut self.gyro);
         f.gyro_rate = m.roll_rate + self.gyro_bias + p.gyro_noise_rad_s * gauss(&mut self.gyro);
         self.incl_drift += p.inclination_drift * sq * gauss(&mut self.incl);
-        f.inclination = m.roll + self.incl_drift + p.inclination_noise_rad * gauss(&mut self.incl);
+        let felt = if p.inclination_specific_force {
+            m.roll_apparent
+        } else {
+            m.roll
+        };
+        f.inclination = felt + self.incl_drift + p.inclination_noise_rad * gauss(&mut self.incl);
         let spike_p = p.force_spike_rate_hz * dt;
         for i in 0..2 {
             let mut v = m.leg_force[i] + p.force_noise_n * gauss(&mut self.force);
@@ -203,6 +216,7 @@ mod tests {
             t,
             joints: [0.7, 0.8, 0.05],
             roll: 0.1,
+            roll_apparent: 0.1,
             roll_rate: 0.0,
             leg_force: [90.0, 95.0],
             ground_speed: 3.0,

@@ -2,7 +2,9 @@
 
 use skibot_model::{dof, MotorParams, RobotModel, RobotParams, SkiParams};
 use skibot_msgs::MotorCommand;
-use skibot_plant::{ContactParams, InitialPose, Integrator, Plant, PlantModel, SnowParams};
+use skibot_plant::{
+    ContactParams, EdgeGrip, InitialPose, Integrator, Plant, PlantModel, SnowParams,
+};
 use skibot_world::Terrain;
 
 fn model(integrator: Integrator, substeps: usize) -> PlantModel {
@@ -74,6 +76,9 @@ fn energy_is_conserved_on_elastic_contacts() {
     m.contact.damping_nspm = 0.0;
     m.contact.lateral_damping_nspm = 0.0;
     m.contact.lateral_friction = 5.0;
+    // each ski on its own elastic hold: the common hold shares its force by load, which no
+    // potential does
+    m.contact.edge_grip = EdgeGrip::PerSki;
     let mut p = Plant::new(m, [50.0, 0.0], TRAVERSE, 0.0, &InitialPose::default());
     p.state.c.qd = [0.005, 0.0, 0.02, 0.0, 0.0, 0.01];
     let off = MotorCommand::default();
@@ -224,4 +229,167 @@ fn the_base_wrench_of_newton_euler_equals_the_contact_forces() {
         }
     }
     assert!(checked > 100);
+}
+
+/// A plane without slope with sinusoidal irregularities of `wavelength` along `x`.
+fn corrugated(wavelength: f64, amplitude: f64) -> Terrain {
+    let cell = 0.05;
+    let (nx, ny) = (401, 41);
+    let mut text = format!("ncols {nx}\nnrows {ny}\nxllcenter 0\nyllcenter -1\ncellsize {cell}\n");
+    for _ in 0..ny {
+        let row: Vec<String> = (0..nx)
+            .map(|i| {
+                let x = i as f64 * cell;
+                format!(
+                    "{:.6}",
+                    amplitude * (std::f64::consts::TAU * x / wavelength).sin()
+                )
+            })
+            .collect();
+        text.push_str(&row.join(" "));
+        text.push('\n');
+    }
+    let bumps = skibot_world::HeightGrid::parse_esri_ascii(&text, "test").unwrap();
+    let mut t = Terrain::plane(0.0, 20.0, 2.0);
+    t.bumps = Some(bumps);
+    t
+}
+
+/// Largest minus smallest height of the pelvis while the robot runs 3 m over corrugated snow.
+fn ride_height_swing(wavelength: f64, samples: usize) -> f64 {
+    let mut m = model(Integrator::SemiImplicitEuler, 2);
+    m.terrain = corrugated(wavelength, 0.003);
+    m.snow.friction = 0.0;
+    m.snow.drag_area_m2 = 0.0;
+    m.contact.ski_samples = samples;
+    let mut p = Plant::new(m, [4.0, 0.0], 0.0, 2.0, &InitialPose::default());
+    let hold = MotorCommand {
+        velocity: [0.0; 3],
+        enable: true,
+    };
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for k in 0..2000 {
+        p.step(1e-3, &hold).unwrap();
+        if k > 500 {
+            let z = p.state.c.q[dof::Z];
+            lo = lo.min(z);
+            hi = hi.max(z);
+        }
+    }
+    hi - lo
+}
+
+#[test]
+fn a_ski_bridges_bumps_shorter_than_itself() {
+    // 3 mm corrugations (6 mm crest to trough) of the ski's own length (1 m) cancel over its
+    // length; 4 m ones the ski rides
+    let point = ride_height_swing(1.0, 1);
+    let ski = ride_height_swing(1.0, 5);
+    let long_point = ride_height_swing(4.0, 1);
+    let long_ski = ride_height_swing(4.0, 5);
+    println!(
+        "pelvis height swing on 1 m bumps: {:.2} mm at the foot, {:.2} mm over the ski; on 4 m bumps {:.2} mm, {:.2} mm",
+        1e3 * point,
+        1e3 * ski,
+        1e3 * long_point,
+        1e3 * long_ski
+    );
+    assert!(point > 4e-3, "the foot must ride 1 m bumps: {point}");
+    assert!(ski < 0.1 * point, "{ski} vs {point}");
+    assert!(long_ski > 0.7 * long_point, "{long_ski} vs {long_point}");
+}
+
+/// Largest side force on either ski while the legs change the inclination at rest on flat snow.
+fn squeeze(grip: EdgeGrip) -> f64 {
+    let mut m = model(Integrator::SemiImplicitEuler, 2);
+    m.terrain = Terrain::plane(0.0, 100.0, 40.0);
+    m.contact.edge_grip = grip;
+    let mut p = Plant::new(m, [50.0, 0.0], 0.0, 0.0, &InitialPose::default());
+    // one knee flexes while the other extends: the inclination goes to about 10 degrees
+    let lean = MotorCommand {
+        velocity: [12.0, -12.0, 0.0],
+        enable: true,
+    };
+    let mut worst = 0.0f64;
+    for k in 0..2000 {
+        p.step(1e-3, &lean).unwrap();
+        assert!(
+            p.state.truth.normal.iter().all(|f| *f > 0.0),
+            "both skis stay on the snow"
+        );
+        if k < 100 {
+            // (the settling of the start)
+            continue;
+        }
+        worst = worst.max(
+            p.state.truth.lateral[0]
+                .abs()
+                .max(p.state.truth.lateral[1].abs()),
+        );
+    }
+    assert!(
+        p.state.truth.theta.abs() > 5f64.to_radians(),
+        "the legs must lean the robot: {}",
+        p.state.truth.theta
+    );
+    worst
+}
+
+#[test]
+fn changing_the_inclination_does_not_squeeze_the_skis() {
+    // the contacts' spacing grows as d / cos(theta): anchored one by one, the skis push against
+    // each other; held in common, they do not
+    let per_ski = squeeze(EdgeGrip::PerSki);
+    let common = squeeze(EdgeGrip::Common);
+    println!("largest side force: {per_ski:.1} N anchored one by one, {common:.1} N in common");
+    assert!(per_ski > 20.0, "{per_ski}");
+    assert!(common < 0.2 * per_ski, "{common} vs {per_ski}");
+}
+
+#[test]
+fn beyond_the_edges_grip_the_turn_opens_and_friction_grows() {
+    // 12 m/s on a 20 degree edge asks for about 18 m/s^2 of side acceleration; the snow carries
+    // 0.8 g: the path turns at what the grip carries, and friction takes the side force too
+    let m = model(Integrator::SemiImplicitEuler, 2);
+    let (mu, mu_lat, mass) = (
+        m.snow.friction,
+        m.contact.lateral_friction,
+        m.robot.body.total_mass,
+    );
+    let pose = InitialPose {
+        inclination_deg: 20.0,
+        ..Default::default()
+    };
+    let mut p = Plant::new(m, [10.0, 0.0], 0.0, 12.0, &pose);
+    let hold = MotorCommand {
+        velocity: [0.0; 3],
+        enable: true,
+    };
+    for _ in 0..20 {
+        p.step(1e-3, &hold).unwrap();
+    }
+    let tr = p.state.truth;
+    let v = p.state.c.v;
+    let normal = tr.normal[0] + tr.normal[1];
+    let carried = tr.curvature.abs() * v * v;
+    println!(
+        "carving curvature {:.4} 1/m, path {:.4} 1/m; side acceleration {carried:.2} m/s^2 against the grip's {:.2}",
+        tr.carve_curvature,
+        tr.curvature,
+        mu_lat * normal / mass
+    );
+    assert!(tr.curvature.abs() < 0.7 * tr.carve_curvature.abs());
+    assert!(tr.curvature.signum() == tr.carve_curvature.signum());
+    // (the truth is of the last sub-step's start, the speed of its end)
+    assert!((carried - mu_lat * normal / mass).abs() < 1e-2 * carried);
+    // friction on the contact forces' magnitude: more than on the normal force alone
+    let g = p.model.snow.gravity_mps2;
+    let tz = -(7f64.to_radians().sin());
+    let drag = 0.5 * p.model.snow.air_density_kgm3 * p.model.snow.drag_area_m2 * v * v / mass;
+    let normal_only = -g * tz - mu * normal / mass - drag;
+    assert!(
+        tr.accel < normal_only - 0.1 * mu * normal / mass,
+        "{} vs {normal_only}",
+        tr.accel
+    );
 }

@@ -57,7 +57,8 @@ pub const COLUMNS: &[(&str, &str, &str)] = &[
     ("margin_min", "rad", "lower inclination margin"),
     ("margin_max", "rad", "upper inclination margin"),
     ("kappa_cmd", "1/m", "desired path curvature (1/r, positive left)"),
-    ("kappa", "1/m", "true path curvature"),
+    ("kappa", "1/m", "true path curvature (the carving curvature as far as the edges carry it)"),
+    ("carve_kappa", "1/m", "curvature the carving skis would trace at the true theta (eq. 1 blended into skidding)"),
     ("mode", "flags", "decision flags: 1 margin-limited, 2 acceleration saturated, 4 torso stabilising, 8 compliant, 16 stability off"),
     ("sens_f_l", "N", "measured force, left leg"),
     ("sens_f_r", "N", "measured force, right leg"),
@@ -119,7 +120,7 @@ pub fn write_row<W: Write>(w: &mut W, r: &TickRecord) -> std::io::Result<()> {
     } else {
         0.0
     };
-    let vals: [f64; 87] = [
+    let vals: [f64; 88] = [
         r.t,
         c.x,
         c.y,
@@ -171,6 +172,7 @@ pub fn write_row<W: Write>(w: &mut W, r: &TickRecord) -> std::io::Result<()> {
         lo.margin[1],
         r.command.curvature,
         tr.curvature,
+        tr.carve_curvature,
         f64::from(lo.mode),
         s.force[0],
         s.force[1],
@@ -234,6 +236,6 @@ mod tests {
                 "docs/log.md lacks `{name}` ({unit})"
             );
         }
-        assert_eq!(COLUMNS.len(), 87);
+        assert_eq!(COLUMNS.len(), 88);
     }
 }

@@ -1,0 +1,147 @@
+#!/usr/bin/env python3
+"""The robustness table of docs/robustness.md: `skibot sweep` over rows of conditions.
+
+    python3 tools/robustness.py --seeds 50 --first 1000 --out runs/robustness [--md docs/robustness.md]
+
+Each row changes one thing from the default scenario (slope, gate spacing, bumps, start speed)
+or generates the course from the seed. Seeds from 1000 on are held out: the controllers and
+navigation were tuned on seeds 500-529 of the same rows. Needs only the Python standard library
+and a built `skibot` (found on PATH, or target/release/skibot).
+"""
+
+import argparse
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+
+def gates(spacing, offset=1.5, n=4, first=15.0):
+    """Alternating gates `spacing` apart, the default course's layout."""
+    items = []
+    for i in range(n):
+        color = "blue" if i % 2 == 0 else "red"
+        y = -offset if i % 2 == 0 else offset
+        items.append('{x_m=%.3f,y_m=%.3f,color="%s"}' % (first + i * spacing, y, color))
+    finish = first + (n - 1) * spacing + 15.0
+    return ["course.gates=[" + ",".join(items) + "]", "course.finish_x_m=%.3f" % finish]
+
+
+ROWS = [
+    ("default (7 deg, 15 m, 0.5 cm bumps, 2 m/s)", []),
+    ("slope 6 deg", ["terrain.slope_deg=6.0"]),
+    ("slope 10 deg", ["terrain.slope_deg=10.0"]),
+    ("slope 15 deg", ["terrain.slope_deg=15.0"]),
+    ("gate spacing 12 m", gates(12.0)),
+    ("gate spacing 20 m", gates(20.0)),
+    ("bumps 2 cm RMS", ["terrain.bumps_rms_m=0.02"]),
+    ("bumps 3 cm RMS", ["terrain.bumps_rms_m=0.03"]),
+    ("start speed 0.5 m/s", ["course.start_speed_mps=0.5"]),
+    ("start speed 4 m/s", ["course.start_speed_mps=4.0"]),
+    ("generated courses", ["course.generator={}"]),
+]
+
+
+def skibot():
+    here = os.path.dirname(os.path.abspath(__file__))
+    built = os.path.join(here, "..", "target", "release", "skibot")
+    if os.path.exists(built):
+        return built
+    found = shutil.which("skibot")
+    if found:
+        return found
+    sys.exit("skibot not found: build it with `cargo build --release -p skibot`")
+
+
+def row(exe, name, sets, seeds, first, out, generated_seeds):
+    n = generated_seeds if "course.generator={}" in sets else seeds
+    args = [exe, "sweep", "--seeds", str(n), "--first", str(first), "--out", out, "--quiet"]
+    for s in sets:
+        args += ["--set", s]
+    subprocess.run(args, check=True, stdout=subprocess.DEVNULL)
+    with open(os.path.join(out, "runs.csv")) as f:
+        runs = list(csv.DictReader(f))
+    with open(os.path.join(out, "sweep.json")) as f:
+        summary = json.load(f)
+    ok = [r for r in runs if r["outcome"] == "finished" and r["gates_passed"] == r["gates_total"]]
+    feasible = [r for r in runs if r["course_feasible"] == "true"]
+    feasible_ok = [r for r in feasible if r in ok]
+    cop = [float(r["max_zmp_deviation_ratio"]) for r in runs if r["max_zmp_deviation_ratio"]]
+    ratio = [float(r["time_vs_optimal"]) for r in ok if r.get("time_vs_optimal")]
+    return {
+        "row": name,
+        "runs": len(runs),
+        "success": len(ok) / max(len(runs), 1),
+        "feasible": len(feasible),
+        "feasible_success": (len(feasible_ok) / len(feasible)) if feasible else None,
+        "cop_mean": sum(cop) / max(len(cop), 1),
+        "cop_worst": max(cop) if cop else float("nan"),
+        "cop_within_half": sum(1 for c in cop if c <= 0.5) / max(len(cop), 1),
+        "time_vs_optimal_mean": (sum(ratio) / len(ratio)) if ratio else None,
+        "time_vs_optimal_worst": max(ratio) if ratio else None,
+        "fell": summary.get("fell", 0),
+        "invalid": summary.get("invalid", 0),
+    }
+
+
+def markdown(rows, seeds, first, generated_seeds):
+    pct = lambda v: "-" if v is None else "%.0f %%" % (100 * v)
+    num = lambda v: "-" if v is None else "%.2f" % v
+    lines = [
+        "| condition | runs | finished, all gates | called feasible | feasible finished | true CoP max, mean / worst (b_sr) | runs within 0.5 b_sr | time / optimal, mean / worst | fell |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            "| %s | %d | %s | %d | %s | %.2f / %.2f | %s | %s / %s | %d |"
+            % (
+                r["row"],
+                r["runs"],
+                pct(r["success"]),
+                r["feasible"],
+                pct(r["feasible_success"]),
+                r["cop_mean"],
+                r["cop_worst"],
+                pct(r["cop_within_half"]),
+                num(r["time_vs_optimal_mean"]),
+                num(r["time_vs_optimal_worst"]),
+                r["fell"],
+            )
+        )
+    lines.append("")
+    lines.append(
+        "Seeds %d to %d (generated courses: %d seeds); made by `python3 tools/robustness.py --seeds %d --first %d --generated %d`."
+        % (first, first + seeds - 1, generated_seeds, seeds, first, generated_seeds)
+    )
+    return "\n".join(lines) + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seeds", type=int, default=50)
+    ap.add_argument("--first", type=int, default=1000, help="first seed (1000 on: held out)")
+    ap.add_argument("--generated", type=int, default=200, help="seeds of the generated-course row")
+    ap.add_argument("--out", default="runs/robustness")
+    ap.add_argument("--md", help="write the table to this markdown file")
+    ap.add_argument("--only", help="run only rows whose name contains this")
+    a = ap.parse_args()
+    exe = skibot()
+    rows = []
+    for i, (name, sets) in enumerate(ROWS):
+        if a.only and a.only not in name:
+            continue
+        out = os.path.join(a.out, "row%02d" % i)
+        r = row(exe, name, sets, a.seeds, a.first, out, a.generated)
+        rows.append(r)
+        print(json.dumps(r), flush=True)
+    table = markdown(rows, a.seeds, a.first, a.generated)
+    print(table)
+    if a.md:
+        with open(a.md, "w") as f:
+            f.write(table)
+
+
+if __name__ == "__main__":
+    main()
