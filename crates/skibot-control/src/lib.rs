@@ -99,6 +99,9 @@ pub struct ControlParams {
     pub kp_torso: f64,
     /// Derivative gain of the torso PD law, 1/s (20).
     pub kd_torso: f64,
+    /// While the robot is statically stable, the torso's motion toward its static optimum keeps
+    /// the dynamic ZMP within this fraction of `b_sr` (0.4).
+    pub torso_zmp_fraction: f64,
     /// Gain multiplier of the torso PD law while it stabilises the robot (2).
     pub stabilizing_gain: f64,
     /// When the torso stabilises, it brings the ZMP back to this fraction of `b_sr` (0.5: the
@@ -117,6 +120,11 @@ pub struct ControlParams {
     pub compliance_deadzone_n: f64,
     /// Largest leg extension rate the compliance may add, m/s (0.3).
     pub compliance_rate_limit: f64,
+    /// Weight of the compliance's differential part, the legs yielding against each other
+    /// (which tilts the robot and moves its centre of pressure), against the common part, both
+    /// legs yielding together to a shock (0.3; 1 is eqs. 19-20 as printed, which on this robot
+    /// pushes the true centre of pressure further than no compliance does).
+    pub compliance_differential: f64,
 }
 
 impl Default for ControlParams {
@@ -149,6 +157,7 @@ impl Default for ControlParams {
             kp_stance: 5.0,
             kp_torso: 100.0,
             kd_torso: 20.0,
+            torso_zmp_fraction: 0.4,
             stabilizing_gain: 2.0,
             torso_recover_fraction: 0.5,
             torso_stabilizing_accel: 15.0,
@@ -157,6 +166,7 @@ impl Default for ControlParams {
             compliance_gain: 1e-3,
             compliance_deadzone_n: 15.0,
             compliance_rate_limit: 0.3,
+            compliance_differential: 0.3,
         }
     }
 }
@@ -204,10 +214,17 @@ impl ControlParams {
             1.0,
         );
         c.within(&f("stabilizing_gain"), self.stabilizing_gain, 0.0, 10.0);
+        c.within(&f("torso_zmp_fraction"), self.torso_zmp_fraction, 0.05, 1.0);
         c.positive(&f("force_filter_hz"), self.force_filter_hz);
         c.non_negative(&f("compliance_gain"), self.compliance_gain);
         c.non_negative(&f("compliance_deadzone_n"), self.compliance_deadzone_n);
         c.non_negative(&f("compliance_rate_limit"), self.compliance_rate_limit);
+        c.within(
+            &f("compliance_differential"),
+            self.compliance_differential,
+            0.0,
+            1.0,
+        );
         for (name, v) in [
             ("psi_filter_hz", self.psi_filter_hz),
             ("tilt_fusion_hz", self.tilt_fusion_hz),
@@ -661,7 +678,21 @@ impl LowLevelController {
         } else {
             1.0
         };
-        let q3dd_pd = gain * (p.kp_torso * (torso_target - q3) - p.kd_torso * self.q3_rate);
+        let mut q3dd_pd = gain * (p.kp_torso * (torso_target - q3) - p.kd_torso * self.q3_rate);
+        if active && !statically_unstable {
+            // moving to the static optimum is not urgent: the torso's own reaction keeps the
+            // dynamic ZMP within torso_zmp_fraction * b_sr (or no further out than a still
+            // torso leaves it)
+            let (still, _) = self.dynamic_zmp(&sw, thdd, 0.0);
+            let (unit, _) = self.dynamic_zmp(&sw, thdd, 1.0);
+            let slope = unit - still;
+            if slope.abs() > 1e-12 {
+                let lim = (p.torso_zmp_fraction * b_sr).max(still.abs());
+                let a = (-lim - still) / slope;
+                let b = (lim - still) / slope;
+                q3dd_pd = q3dd_pd.clamp(a.min(b), a.max(b));
+            }
+        }
         let (dev_a, _) = self.dynamic_zmp(&sw, thdd, q3dd_pd);
         let (dev_b, _) = self.dynamic_zmp(&sw, thdd, q3dd_pd + 1.0);
         let s3 = dev_b - dev_a;
@@ -707,6 +738,11 @@ impl LowLevelController {
                 let r = p.compliance_gain * dead_zone(est[i] - force[i], p.compliance_deadzone_n);
                 comp[i] = r.clamp(-p.compliance_rate_limit, p.compliance_rate_limit);
             }
+            // the common part (both legs yielding together to a shock) in full, the
+            // differential part (which moves the inclination and the centre of pressure) weighted
+            let (c, d) = (0.5 * (comp[0] + comp[1]), 0.5 * (comp[0] - comp[1]));
+            let d = p.compliance_differential * d;
+            comp = [c + d, c - d];
             if comp != [0.0, 0.0] {
                 flags |= mode::COMPLIANT;
             }

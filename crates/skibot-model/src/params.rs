@@ -381,3 +381,92 @@ impl MotorParams {
         c.non_negative(&format!("{prefix}.servo_ki"), self.servo_ki);
     }
 }
+
+/// How the real robot differs from the model its controllers and estimators use (scenario
+/// section `[mismatch]`). The `[robot]`, `[ski]` and `[motor]` sections describe the robot as
+/// designed: that is the robot's own model. The plant simulates the robot as built, which is the
+/// design with these errors, so that what the controllers estimate is honestly wrong.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Mismatch {
+    /// Every body's mass and inertia as built over the design's (1.03: cables, fasteners and the
+    /// snow on the skis that no drawing has).
+    pub mass_scale: f64,
+    /// The torso's centre of mass as built above the design's, m (0.01).
+    pub torso_com_offset_m: f64,
+    /// The ski's turn radius as built over eq. (1)'s for the design's sidecut (1.05: a real ski
+    /// in real snow carves a slightly wider arc than its sidecut says; Howe's penetration depth).
+    pub sidecut_radius_scale: f64,
+    /// The motors' rotor inertia as built over the datasheet's (1.1: gearhead and coupling).
+    pub rotor_inertia_scale: f64,
+}
+
+impl Default for Mismatch {
+    fn default() -> Self {
+        Self {
+            mass_scale: 1.03,
+            torso_com_offset_m: 0.01,
+            sidecut_radius_scale: 1.05,
+            rotor_inertia_scale: 1.1,
+        }
+    }
+}
+
+impl Mismatch {
+    /// No mismatch: the plant is the model.
+    pub fn none() -> Self {
+        Self {
+            mass_scale: 1.0,
+            torso_com_offset_m: 0.0,
+            sidecut_radius_scale: 1.0,
+            rotor_inertia_scale: 1.0,
+        }
+    }
+
+    /// Validates every field, naming it under `prefix`.
+    pub fn check(&self, prefix: &str, c: &mut Checker) {
+        c.within(&format!("{prefix}.mass_scale"), self.mass_scale, 0.5, 2.0);
+        c.within(
+            &format!("{prefix}.torso_com_offset_m"),
+            self.torso_com_offset_m,
+            -0.2,
+            0.2,
+        );
+        c.within(
+            &format!("{prefix}.sidecut_radius_scale"),
+            self.sidecut_radius_scale,
+            0.5,
+            2.0,
+        );
+        c.within(
+            &format!("{prefix}.rotor_inertia_scale"),
+            self.rotor_inertia_scale,
+            0.1,
+            10.0,
+        );
+    }
+
+    /// The robot as built from the robot as designed.
+    pub fn as_built(
+        &self,
+        robot: &RobotParams,
+        ski: &SkiParams,
+        motor: &MotorParams,
+    ) -> (RobotParams, SkiParams, MotorParams) {
+        let k = self.mass_scale;
+        let mut r = robot.clone();
+        r.pelvis_mass_kg *= k;
+        r.pelvis_inertia_kgm2 *= k;
+        r.leg_mass_kg *= k;
+        r.ski_mass_kg *= k;
+        r.ski_inertia_kgm2 *= k;
+        r.torso_mass_kg *= k;
+        r.torso_inertia_kgm2 *= k;
+        r.torso_com_m += self.torso_com_offset_m;
+        let mut s = ski.clone();
+        s.sidecut_radius_m *= self.sidecut_radius_scale;
+        let mut m = motor.clone();
+        m.rotor_inertia_gcm2 *= self.rotor_inertia_scale;
+        (r, s, m)
+    }
+}

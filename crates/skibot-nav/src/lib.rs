@@ -21,14 +21,20 @@ use skibot_msgs::{FenceColor, GateObservation, LowerCommand, LowerState, Percept
 
 pub use steering::{wrap, SteeringParams};
 
-/// Which virtual goal (fig. 9).
+/// How navigation chooses its line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Variant {
-    /// The circle centred on the gate.
+    /// Fig. 9: the circle centred on the gate, steered to by eq. (24).
     Basic,
-    /// The circle shifted along the bisector of the turn angle, to pass close to the fence.
+    /// Fig. 9 improved: the circle shifted along the bisector of the turn angle, to pass close
+    /// to the fence, steered to by eq. (24).
     Shifted,
+    /// The line planned through the gates' passing points from their estimates: two opposite
+    /// arcs (a biarc) from the robot's pose, predicted over the lower level's lag, to the next
+    /// passing point, arriving along the chord of its neighbours; the first arc's curvature is
+    /// commanded, within what the margins allow (the default).
+    Planned,
 }
 
 /// Navigation parameters (scenario section `[navigation]`).
@@ -37,7 +43,7 @@ pub enum Variant {
 pub struct NavParams {
     /// Steering dynamics, eq. (24).
     pub steering: SteeringParams,
-    /// Virtual-goal variant (`shifted`).
+    /// How the line is chosen (`planned`; `basic` and `shifted` are fig. 9's virtual goals).
     pub variant: Variant,
     /// Turn angle assumed when the next gate is not seen yet, deg (30).
     pub default_turn_angle_deg: f64,
@@ -64,13 +70,18 @@ pub struct NavParams {
     pub circle_gain_distance: f64,
     /// While turning on the circle: curvature per radian of heading off its tangent, 1/m (0.3).
     pub circle_gain_heading: f64,
+    /// `planned`: distance kept between the line and the fence's end at a gate, m (0.5).
+    pub line_clearance_m: f64,
+    /// `planned`: the line is planned from the pose predicted this far ahead, s (0.6: about the
+    /// time the lower level takes to change the edging, at its slew rate, by half its range).
+    pub preview_s: f64,
 }
 
 impl Default for NavParams {
     fn default() -> Self {
         Self {
             steering: SteeringParams::default(),
-            variant: Variant::Shifted,
+            variant: Variant::Planned,
             default_turn_angle_deg: 30.0,
             clearance_m: 1.3,
             radius_factor: 1.4,
@@ -82,6 +93,8 @@ impl Default for NavParams {
             turn_exit_fraction: 0.2,
             circle_gain_distance: 0.05,
             circle_gain_heading: 0.3,
+            line_clearance_m: 0.5,
+            preview_s: 0.6,
         }
     }
 }
@@ -121,6 +134,8 @@ impl NavParams {
             &format!("{prefix}.circle_gain_heading"),
             self.circle_gain_heading,
         );
+        c.non_negative(&format!("{prefix}.line_clearance_m"), self.line_clearance_m);
+        c.within(&format!("{prefix}.preview_s"), self.preview_s, 0.0, 5.0);
     }
 }
 
@@ -174,6 +189,42 @@ pub struct NavDetail {
     pub heading_rate: f64,
 }
 
+/// The curvature of the first arc of the biarc from `p0` heading `h0` to `p1` heading `h1`
+/// (the equal-tangent-length biarc: two circular arcs meeting tangentially), 1/m, positive left.
+pub fn biarc_first_curvature(p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) -> f64 {
+    let t0 = [h0.cos(), h0.sin()];
+    let t1 = [h1.cos(), h1.sin()];
+    let v = [p1[0] - p0[0], p1[1] - p0[1]];
+    let vv = v[0] * v[0] + v[1] * v[1];
+    if vv < 1e-12 {
+        return 0.0;
+    }
+    let t = [t0[0] + t1[0], t0[1] + t1[1]];
+    let vt = v[0] * t[0] + v[1] * t[1];
+    let c = 1.0 - (t0[0] * t1[0] + t0[1] * t1[1]);
+    // |d t0 - d t1 - v| ... the tangent length d of both arcs
+    let d = if c.abs() < 1e-9 {
+        let v0 = v[0] * t0[0] + v[1] * t0[1];
+        if v0.abs() < 1e-12 {
+            return 0.0;
+        }
+        vv / (4.0 * v0)
+    } else {
+        (-vt + (vt * vt + 2.0 * c * vv).sqrt()) / (2.0 * c)
+    };
+    // the junction of the two arcs
+    let m = [
+        0.5 * (p0[0] + d * t0[0] + p1[0] - d * t1[0]),
+        0.5 * (p0[1] + d * t0[1] + p1[1] - d * t1[1]),
+    ];
+    let w = [m[0] - p0[0], m[1] - p0[1]];
+    let ww = w[0] * w[0] + w[1] * w[1];
+    if ww < 1e-12 {
+        return 0.0;
+    }
+    2.0 * (t0[0] * w[1] - t0[1] * w[0]) / ww
+}
+
 /// Largest number of gates navigation remembers.
 pub const MAX_LANDMARKS: usize = 32;
 
@@ -195,6 +246,10 @@ pub struct Navigator {
     turn_sign: f64,
     turn_radius: f64,
     turn_centre: [f64; 2],
+    /// `planned`: the passing point of the last gate passed (the start before the first).
+    prev_pass: [f64; 2],
+    /// `planned`: the current gate and its passing point.
+    aim: Option<(usize, [f64; 2])>,
 }
 
 fn side(color: FenceColor, flip: bool) -> f64 {
@@ -232,7 +287,76 @@ impl Navigator {
             turn_sign: 0.0,
             turn_radius: 0.0,
             turn_centre: [0.0; 2],
+            prev_pass: start,
+            aim: None,
         }
+    }
+
+    /// The point beside gate `i` that the planned line passes through.
+    fn passing_point(&self, i: usize) -> [f64; 2] {
+        let g = &self.landmarks[i];
+        let s = side(g.color, self.flip_sides);
+        [
+            g.x,
+            g.y + s * (0.5 * self.p.fence_width_m + self.p.line_clearance_m),
+        ]
+    }
+
+    /// `planned`: the curvature of the line from the pose predicted over the lower level's lag
+    /// to the current gate's passing point.
+    fn planned_curvature(
+        &mut self,
+        up: &LowerState,
+        v: f64,
+        cur: Option<usize>,
+        next: Option<usize>,
+        detail: &mut NavDetail,
+    ) -> f64 {
+        // the gate left behind hands its passing point on
+        if let Some((i, pass)) = self.aim {
+            if self.landmarks[i].passed {
+                self.prev_pass = pass;
+                self.aim = None;
+            }
+        }
+        // the pose the robot will have when a new command takes effect
+        let tau = self.p.preview_s;
+        let turn = up.curvature * v * tau;
+        let h = self.phi + 0.5 * turn;
+        let p0 = [self.x + v * tau * h.cos(), self.y + v * tau * h.sin()];
+        let h0 = self.phi + turn;
+        let Some(ci) = cur else {
+            // no gate ahead: back onto the course's axis, along the fall line
+            let axis = if self.count > 0 {
+                self.landmarks[..self.count]
+                    .iter()
+                    .map(|l| l.y)
+                    .sum::<f64>()
+                    / self.count as f64
+            } else {
+                self.prev_pass[1]
+            };
+            let goal = [p0[0] + 15.0, axis];
+            detail.goal = goal;
+            return biarc_first_curvature(p0, h0, goal, 0.0);
+        };
+        let b = self.passing_point(ci);
+        self.aim = Some((ci, b));
+        let prev = self.prev_pass;
+        // the line passes the gate along the chord of its neighbours' passing points; with the
+        // next gate unseen, the next is assumed at the same spacing, back on the previous side
+        let nxt = match next {
+            Some(ni) => self.passing_point(ni),
+            None => [2.0 * b[0] - prev[0], prev[1]],
+        };
+        let h1 = (nxt[1] - prev[1]).atan2(nxt[0] - prev[0]);
+        detail.goal = b;
+        detail.gate = Some(ci);
+        if p0[0] >= b[0] {
+            // the predicted pose is past the gate already: hold the heading of the passage
+            return self.p.circle_gain_heading * wrap(h1 - self.phi);
+        }
+        biarc_first_curvature(p0, h0, b, h1)
     }
 
     /// The dead-reckoned pose `[x, y, heading]`.
@@ -394,6 +518,25 @@ impl Navigator {
             self.current = cur;
         }
         let kappa = match (self.mode, self.current) {
+            _ if self.p.variant == Variant::Planned => {
+                self.mode = if cur.is_some() {
+                    Mode::Approach
+                } else {
+                    Mode::Free
+                };
+                let k = self.planned_curvature(up, v, cur, next, &mut detail);
+                if let Some(ci) = cur {
+                    let g = self.landmarks[ci];
+                    let (gx, gy) = (g.x - self.x, g.y - self.y);
+                    detail.gate_distance = (gx * gx + gy * gy).sqrt();
+                    detail.target_angle = if sees(&g, self) {
+                        wrap(self.phi - gy.atan2(gx))
+                    } else {
+                        0.0
+                    };
+                }
+                k
+            }
             (Mode::Turn, _) => {
                 // the turn at the circle's radius, held on the circle: curvature feed-forward
                 // plus corrections for the distance from it and the heading against its tangent
@@ -439,7 +582,7 @@ impl Navigator {
                 };
                 let shift = match self.p.variant {
                     Variant::Basic => 0.0,
-                    Variant::Shifted => {
+                    Variant::Shifted | Variant::Planned => {
                         (r - 0.5 * self.p.fence_width_m - self.p.clearance_m).max(0.0)
                     }
                 };
@@ -521,5 +664,43 @@ impl Navigator {
             stance_height: self.p.stance_height_m,
         };
         (cmd, detail)
+    }
+}
+
+#[cfg(test)]
+mod biarc_tests {
+    use super::biarc_first_curvature;
+
+    #[test]
+    fn a_biarc_between_parallel_apexes_is_two_opposite_arcs() {
+        // from apex to apex, both along x: arcs of radius dx / (2 sin th), th = 2 atan(dy/dx)
+        let (dx, dy) = (12.0f64, 3.6f64);
+        let th = 2.0 * (dy / dx).atan();
+        let r = dx / (2.0 * th.sin());
+        let k = biarc_first_curvature([0.0, 0.0], 0.0, [dx, dy], 0.0);
+        assert!((k - 1.0 / r).abs() < 1e-9, "{k} vs {}", 1.0 / r);
+        let k = biarc_first_curvature([0.0, 0.0], 0.0, [dx, -dy], 0.0);
+        assert!((k + 1.0 / r).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_biarc_along_one_circle_is_that_circle() {
+        // a quarter of a 10 m circle to the left: both arcs are the circle
+        let r = 10.0f64;
+        let a = 0.5f64;
+        let p1 = [r * a.sin(), r * (1.0 - a.cos())];
+        let k = biarc_first_curvature([0.0, 0.0], 0.0, p1, a);
+        assert!((k - 1.0 / r).abs() < 1e-9, "{k}");
+        // straight ahead is straight
+        assert!(
+            biarc_first_curvature(
+                [0.0, 0.0],
+                0.3,
+                [3.0 * 0.3f64.cos(), 3.0 * 0.3f64.sin()],
+                0.3
+            )
+            .abs()
+                < 1e-9
+        );
     }
 }

@@ -75,7 +75,8 @@ pub enum SimError {
 pub struct Simulation {
     /// The scenario being run.
     pub scenario: Scenario,
-    /// The robot's model (shared design knowledge of plant and controller).
+    /// The robot's own model: the design its controllers and estimators use (the plant's is the
+    /// robot as built, `plant.model.robot`).
     pub model: RobotModel,
     /// The plant.
     pub plant: Plant,
@@ -101,10 +102,13 @@ impl Simulation {
     /// what validation built).
     pub fn new(scenario: &Scenario, terrain: Terrain) -> Self {
         let s = scenario;
+        // the robot's own model (the design) for its controllers and estimators; the plant is
+        // the robot as built
         let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
+        let (robot, ski, motor) = s.mismatch.as_built(&s.robot, &s.ski, &s.motor);
         let dt = 1.0 / s.rates.control_hz;
         let pm = PlantModel {
-            robot: model.clone(),
+            robot: RobotModel::new(&robot, &ski, &motor),
             terrain,
             snow: s.snow.clone(),
             contact: s.contact.clone(),

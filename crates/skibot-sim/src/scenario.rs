@@ -5,7 +5,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use skibot_control::ControlParams;
-use skibot_model::{Checker, FieldError, MotorParams, RobotModel, RobotParams, SkiParams};
+use skibot_model::{
+    Checker, FieldError, Mismatch, MotorParams, RobotModel, RobotParams, SkiParams,
+};
 use skibot_plant::{ContactParams, InitialPose, Integrator, SensorParams, SnowParams};
 use skibot_world::{CourseParams, Terrain, TerrainParams};
 
@@ -82,6 +84,9 @@ pub struct Scenario {
     pub ski: SkiParams,
     /// The motors.
     pub motor: MotorParams,
+    /// How the robot as built (the plant) differs from the design above (the robot's own model,
+    /// which its controllers and estimators use).
+    pub mismatch: Mismatch,
     /// Snow and air.
     pub snow: SnowParams,
     /// Ski contacts.
@@ -153,6 +158,7 @@ impl Scenario {
             robot: RobotParams::default(),
             ski: SkiParams::default(),
             motor: MotorParams::default(),
+            mismatch: Mismatch::default(),
             snow: SnowParams::default(),
             contact: ContactParams::default(),
             terrain: TerrainParams::default(),
@@ -453,6 +459,14 @@ impl Scenario {
         self.robot.check("robot", &mut c);
         self.ski.check("ski", &mut c);
         self.motor.check("motor", &mut c);
+        self.mismatch.check("mismatch", &mut c);
+        if c.errors().is_empty() {
+            // the robot as built must be a valid robot too
+            let (r, k, m) = self.mismatch.as_built(&self.robot, &self.ski, &self.motor);
+            r.check("robot (as built, with [mismatch])", &mut c);
+            k.check("ski (as built, with [mismatch])", &mut c);
+            m.check("motor (as built, with [mismatch])", &mut c);
+        }
         self.snow.check("snow", &mut c);
         self.contact.check("contact", &mut c);
         self.terrain.check("terrain", &mut c);

@@ -39,7 +39,9 @@ fn generated_courses_are_skied() {
 
 #[test]
 fn the_shifted_virtual_goal_passes_closer_than_the_basic_one() {
-    let (shifted, _) = run(&Scenario::default());
+    let shifted_s =
+        Scenario::from_toml("[navigation]\nvariant = \"shifted\"\n", "shifted").unwrap();
+    let (shifted, _) = run(&shifted_s);
     let basic_s = Scenario::from_toml("[navigation]\nvariant = \"basic\"\n", "basic").unwrap();
     let (basic, _) = run(&basic_s);
     let first = |s: &Summary| s.gates.first().map(|g| g.clearance_m).unwrap_or(f64::NAN);

@@ -83,16 +83,24 @@ fn a_locked_torso_lets_the_zmp_deviate_further() {
 
 #[test]
 fn compliance_lowers_the_peak_ski_force_on_rough_snow() {
+    // over ten seeds of 2 cm RMS bumps: the mean of each run's peak ski force
     let rough = "[terrain]\nbumps_rms_m = 0.02\n";
-    let with = run(&scenario(rough));
-    let without = run(&scenario(&format!(
-        "{rough}[control]\ncompliance = false\n"
-    )));
+    let peak = |extra: &str| {
+        (1..=10)
+            .map(|seed| {
+                let mut s = scenario(&format!("{rough}{extra}"));
+                s.seed = seed;
+                run(&s).max_ski_force_n
+            })
+            .sum::<f64>()
+            / 10.0
+    };
+    let with = peak("");
+    let without = peak("[control]\ncompliance = false\n");
     println!(
-        "peak ski force on 2 cm RMS bumps: compliance {:.0} N, without {:.0} N",
-        with.max_ski_force_n, without.max_ski_force_n
+        "mean peak ski force on 2 cm RMS bumps: compliance {with:.1} N, without {without:.1} N"
     );
-    assert!(with.max_ski_force_n < without.max_ski_force_n);
+    assert!(with < without);
 }
 
 #[test]

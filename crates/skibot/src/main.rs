@@ -701,7 +701,9 @@ fn main() -> ExitCode {
                     Ok(v) => v,
                     Err(e) => return Ok(Err(e)),
                 };
-                let m = RobotModel::new(&s.robot, &s.ski, &s.motor);
+                // the simulated robot: the design with the scenario's [mismatch]
+                let (r, k, mo) = s.mismatch.as_built(&s.robot, &s.ski, &s.motor);
+                let m = RobotModel::new(&r, &k, &mo);
                 let text = match format {
                     Format::Mjcf => skibot_model::export::mjcf(&m),
                     Format::Urdf => skibot_model::export::urdf(&m),
