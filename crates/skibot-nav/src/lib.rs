@@ -70,11 +70,20 @@ pub struct NavParams {
     pub circle_gain_distance: f64,
     /// While turning on the circle: curvature per radian of heading off its tangent, 1/m (0.3).
     pub circle_gain_heading: f64,
+    /// Deepest edging navigation asks for, deg (10). Eq. (1) gives the carving ski nearly all its
+    /// curvature by a few degrees (9 m at 0, 8.8 m at 12, 7.6 m at 32 degrees): deeper edging
+    /// buys little turn for a long edge change and a harder load on the stable region.
+    pub max_edging_deg: f64,
     /// `planned`: distance kept between the line and the fence's end at a gate, m (0.5).
     pub line_clearance_m: f64,
-    /// `planned`: the line is planned from the pose predicted this far ahead, s (0.6: about the
-    /// time the lower level takes to change the edging, at its slew rate, by half its range).
+    /// `planned`: the line's curvature is fed forward from the pose predicted this far ahead, s
+    /// (0.6: about the lower level's lag from a new curvature command to the ski's turn).
     pub preview_s: f64,
+    /// `planned`: the robot returns onto the line over the distance it travels in this time, s
+    /// (1.0).
+    pub lookahead_s: f64,
+    /// `planned`: and over at least this distance, m (3).
+    pub lookahead_min_m: f64,
 }
 
 impl Default for NavParams {
@@ -93,8 +102,11 @@ impl Default for NavParams {
             turn_exit_fraction: 0.2,
             circle_gain_distance: 0.05,
             circle_gain_heading: 0.3,
+            max_edging_deg: 10.0,
             line_clearance_m: 0.5,
             preview_s: 0.6,
+            lookahead_s: 1.0,
+            lookahead_min_m: 3.0,
         }
     }
 }
@@ -134,8 +146,26 @@ impl NavParams {
             &format!("{prefix}.circle_gain_heading"),
             self.circle_gain_heading,
         );
+        c.within(
+            &format!("{prefix}.max_edging_deg"),
+            self.max_edging_deg,
+            1.0,
+            89.0,
+        );
         c.non_negative(&format!("{prefix}.line_clearance_m"), self.line_clearance_m);
         c.within(&format!("{prefix}.preview_s"), self.preview_s, 0.0, 5.0);
+        c.within(
+            &format!("{prefix}.lookahead_s"),
+            self.lookahead_s,
+            0.0,
+            10.0,
+        );
+        c.within(
+            &format!("{prefix}.lookahead_min_m"),
+            self.lookahead_min_m,
+            0.1,
+            50.0,
+        );
     }
 }
 
@@ -192,21 +222,27 @@ pub struct NavDetail {
 /// The curvature of the first arc of the biarc from `p0` heading `h0` to `p1` heading `h1`
 /// (the equal-tangent-length biarc: two circular arcs meeting tangentially), 1/m, positive left.
 pub fn biarc_first_curvature(p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) -> f64 {
+    biarc_first(p0, h0, p1, h1).0
+}
+
+/// The first arc's curvature and the junction of the equal-tangent-length biarc.
+fn biarc_first(p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) -> (f64, [f64; 2]) {
     let t0 = [h0.cos(), h0.sin()];
     let t1 = [h1.cos(), h1.sin()];
     let v = [p1[0] - p0[0], p1[1] - p0[1]];
     let vv = v[0] * v[0] + v[1] * v[1];
+    let straight = (0.0, [0.5 * (p0[0] + p1[0]), 0.5 * (p0[1] + p1[1])]);
     if vv < 1e-12 {
-        return 0.0;
+        return straight;
     }
     let t = [t0[0] + t1[0], t0[1] + t1[1]];
     let vt = v[0] * t[0] + v[1] * t[1];
     let c = 1.0 - (t0[0] * t1[0] + t0[1] * t1[1]);
-    // |d t0 - d t1 - v| ... the tangent length d of both arcs
+    // the tangent length d of both arcs: |v - d (t0 + t1)| = 2 d
     let d = if c.abs() < 1e-9 {
         let v0 = v[0] * t0[0] + v[1] * t0[1];
         if v0.abs() < 1e-12 {
-            return 0.0;
+            return straight;
         }
         vv / (4.0 * v0)
     } else {
@@ -220,9 +256,118 @@ pub fn biarc_first_curvature(p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) -> f6
     let w = [m[0] - p0[0], m[1] - p0[1]];
     let ww = w[0] * w[0] + w[1] * w[1];
     if ww < 1e-12 {
-        return 0.0;
+        return straight;
     }
-    2.0 * (t0[0] * w[1] - t0[1] * w[0]) / ww
+    (2.0 * (t0[0] * w[1] - t0[1] * w[0]) / ww, m)
+}
+
+/// A line sampled every [`Polyline::STEP`] metres, in a fixed buffer (no allocation).
+#[derive(Debug, Clone)]
+struct Polyline {
+    pts: [[f64; 2]; Polyline::CAPACITY],
+    /// The curvature of the line from each point to the next, 1/m.
+    kap: [f64; Polyline::CAPACITY],
+    n: usize,
+}
+
+impl Default for Polyline {
+    fn default() -> Self {
+        Self {
+            pts: [[0.0; 2]; Polyline::CAPACITY],
+            kap: [0.0; Polyline::CAPACITY],
+            n: 0,
+        }
+    }
+}
+
+impl Polyline {
+    const CAPACITY: usize = 1024;
+    const STEP: f64 = 0.25;
+
+    fn clear(&mut self) {
+        self.n = 0;
+    }
+
+    fn push(&mut self, p: [f64; 2]) {
+        if self.n < Self::CAPACITY {
+            self.pts[self.n] = p;
+            self.kap[self.n] = 0.0;
+            self.n += 1;
+        }
+    }
+
+    /// Appends the arc from `p` heading `h` with curvature `k` and length `len` (without `p`);
+    /// returns the heading at its end.
+    fn arc(&mut self, p: [f64; 2], h: f64, k: f64, len: f64) -> f64 {
+        let steps = ((len / Self::STEP).ceil() as usize).clamp(1, Self::CAPACITY);
+        if self.n > 0 {
+            self.kap[self.n - 1] = k;
+        }
+        for i in 1..=steps {
+            let s = len * i as f64 / steps as f64;
+            let q = if k.abs() < 1e-9 {
+                [p[0] + s * h.cos(), p[1] + s * h.sin()]
+            } else {
+                [
+                    p[0] + ((h + k * s).sin() - h.sin()) / k,
+                    p[1] - ((h + k * s).cos() - h.cos()) / k,
+                ]
+            };
+            self.push(q);
+            if i < steps {
+                self.kap[self.n - 1] = k;
+            }
+        }
+        h + k * len
+    }
+
+    /// Appends the biarc from `p0` heading `h0` to `p1` heading `h1` (without `p0`).
+    fn biarc(&mut self, p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) {
+        let (k1, m) = biarc_first(p0, h0, p1, h1);
+        let arc_len = |a: [f64; 2], b: [f64; 2], k: f64| {
+            let c = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            if k.abs() < 1e-9 {
+                c
+            } else {
+                2.0 * (0.5 * c * k.abs()).min(1.0).asin() / k.abs()
+            }
+        };
+        let hm = self.arc(p0, h0, k1, arc_len(p0, m, k1));
+        let t = [hm.cos(), hm.sin()];
+        let w = [p1[0] - m[0], p1[1] - m[1]];
+        let ww = w[0] * w[0] + w[1] * w[1];
+        let k2 = if ww > 1e-12 {
+            2.0 * (t[0] * w[1] - t[1] * w[0]) / ww
+        } else {
+            0.0
+        };
+        self.arc(m, hm, k2, arc_len(m, p1, k2));
+    }
+
+    /// Where `p` stands against the line: the line's heading and curvature at its point nearest
+    /// to `p`, and `p`'s distance from the line (positive to the line's left).
+    fn track(&self, p: [f64; 2]) -> (f64, f64, f64) {
+        if self.n < 2 {
+            return (0.0, 0.0, 0.0);
+        }
+        let mut best = (f64::INFINITY, 0usize, 0.0f64);
+        for i in 0..self.n - 1 {
+            let (a, b) = (self.pts[i], self.pts[i + 1]);
+            let (ux, uy) = (b[0] - a[0], b[1] - a[1]);
+            let l2 = (ux * ux + uy * uy).max(1e-12);
+            let f = (((p[0] - a[0]) * ux + (p[1] - a[1]) * uy) / l2).clamp(0.0, 1.0);
+            let (qx, qy) = (a[0] + f * ux - p[0], a[1] + f * uy - p[1]);
+            let d2 = qx * qx + qy * qy;
+            if d2 < best.0 {
+                best = (d2, i, f);
+            }
+        }
+        let i = best.1;
+        let (a, b) = (self.pts[i], self.pts[i + 1]);
+        let h = (b[1] - a[1]).atan2(b[0] - a[0]);
+        let side = h.cos() * (p[1] - a[1]) - h.sin() * (p[0] - a[0]);
+        (h, self.kap[i], side)
+    }
 }
 
 /// Largest number of gates navigation remembers.
@@ -246,10 +391,14 @@ pub struct Navigator {
     turn_sign: f64,
     turn_radius: f64,
     turn_centre: [f64; 2],
-    /// `planned`: the passing point of the last gate passed (the start before the first).
+    /// `planned`: the passing point of the last gate passed (the start before the first), and
+    /// the line's heading there.
     prev_pass: [f64; 2],
-    /// `planned`: the current gate and its passing point.
-    aim: Option<(usize, [f64; 2])>,
+    prev_heading: f64,
+    /// `planned`: the current gate, its passing point and the line's heading there.
+    aim: Option<(usize, [f64; 2], f64)>,
+    /// `planned`: the line, sampled.
+    line: Polyline,
 }
 
 fn side(color: FenceColor, flip: bool) -> f64 {
@@ -288,7 +437,9 @@ impl Navigator {
             turn_radius: 0.0,
             turn_centre: [0.0; 2],
             prev_pass: start,
+            prev_heading: heading,
             aim: None,
+            line: Polyline::default(),
         }
     }
 
@@ -302,8 +453,10 @@ impl Navigator {
         ]
     }
 
-    /// `planned`: the curvature of the line from the pose predicted over the lower level's lag
-    /// to the current gate's passing point.
+    /// `planned`: the line through the passing points, followed with the line's own curvature
+    /// where the robot will be after the lower level's lag (the feed-forward), corrected for the
+    /// robot's heading against the line and its distance from it now (critically damped over
+    /// the distance travelled in `lookahead_s`).
     fn planned_curvature(
         &mut self,
         up: &LowerState,
@@ -312,51 +465,63 @@ impl Navigator {
         next: Option<usize>,
         detail: &mut NavDetail,
     ) -> f64 {
-        // the gate left behind hands its passing point on
-        if let Some((i, pass)) = self.aim {
+        // the gate left behind hands its passing point (and the line's heading there) on
+        if let Some((i, pass, h)) = self.aim {
             if self.landmarks[i].passed {
                 self.prev_pass = pass;
+                self.prev_heading = h;
                 self.aim = None;
             }
         }
         // the pose the robot will have when a new command takes effect
         let tau = self.p.preview_s;
         let turn = up.curvature * v * tau;
-        let h = self.phi + 0.5 * turn;
-        let p0 = [self.x + v * tau * h.cos(), self.y + v * tau * h.sin()];
-        let h0 = self.phi + turn;
-        let Some(ci) = cur else {
-            // no gate ahead: back onto the course's axis, along the fall line
-            let axis = if self.count > 0 {
-                self.landmarks[..self.count]
-                    .iter()
-                    .map(|l| l.y)
-                    .sum::<f64>()
-                    / self.count as f64
-            } else {
-                self.prev_pass[1]
-            };
-            let goal = [p0[0] + 15.0, axis];
-            detail.goal = goal;
-            return biarc_first_curvature(p0, h0, goal, 0.0);
-        };
-        let b = self.passing_point(ci);
-        self.aim = Some((ci, b));
+        let mid = self.phi + 0.5 * turn;
+        let p0 = [self.x + v * tau * mid.cos(), self.y + v * tau * mid.sin()];
+        // the line: from the last passing point, through the current gate's and the next's
         let prev = self.prev_pass;
-        // the line passes the gate along the chord of its neighbours' passing points; with the
-        // next gate unseen, the next is assumed at the same spacing, back on the previous side
-        let nxt = match next {
-            Some(ni) => self.passing_point(ni),
-            None => [2.0 * b[0] - prev[0], prev[1]],
-        };
-        let h1 = (nxt[1] - prev[1]).atan2(nxt[0] - prev[0]);
-        detail.goal = b;
-        detail.gate = Some(ci);
-        if p0[0] >= b[0] {
-            // the predicted pose is past the gate already: hold the heading of the passage
-            return self.p.circle_gain_heading * wrap(h1 - self.phi);
+        self.line.clear();
+        self.line.push(prev);
+        match cur {
+            Some(ci) => {
+                let b = self.passing_point(ci);
+                // with the next gate unseen, it is assumed at the same spacing, back on the
+                // previous side
+                let nxt = match next {
+                    Some(ni) => self.passing_point(ni),
+                    None => [2.0 * b[0] - prev[0], prev[1]],
+                };
+                // each passing point is passed along the chord of its neighbours
+                let hb = (nxt[1] - prev[1]).atan2(nxt[0] - prev[0]);
+                self.line.biarc(prev, self.prev_heading, b, hb);
+                // (the gate after next unknown, the next is passed as this one is)
+                self.line.biarc(b, hb, nxt, hb);
+                self.aim = Some((ci, b, hb));
+                detail.goal = b;
+                detail.gate = Some(ci);
+            }
+            None => {
+                // no gate ahead: back onto the course's axis, along the fall line
+                let axis = if self.count > 0 {
+                    self.landmarks[..self.count]
+                        .iter()
+                        .map(|l| l.y)
+                        .sum::<f64>()
+                        / self.count as f64
+                } else {
+                    prev[1]
+                };
+                let end = [prev[0].max(p0[0]) + 30.0, axis];
+                self.line.biarc(prev, self.prev_heading, end, 0.0);
+                detail.goal = end;
+            }
         }
-        biarc_first_curvature(p0, h0, b, h1)
+        // the line's curvature where the robot will be, and a return onto it over a length
+        // scale of the distance travelled in lookahead_s (critically damped)
+        let (_, k_line, _) = self.line.track(p0);
+        let (h_line, _, off) = self.line.track([self.x, self.y]);
+        let l = (v * self.p.lookahead_s).max(self.p.lookahead_min_m);
+        k_line + 2.0 / l * wrap(h_line - self.phi) - off / (l * l)
     }
 
     /// The dead-reckoned pose `[x, y, heading]`.
@@ -376,7 +541,10 @@ impl Navigator {
         } else {
             up.margin[1]
         };
-        let k = self.model.ski.curvature_abs(th.abs());
+        let k = self
+            .model
+            .ski
+            .curvature_abs(th.abs().min(self.p.max_edging_deg.to_radians()));
         if k > 1e-6 {
             k
         } else {
