@@ -415,6 +415,15 @@ impl LowLevelController {
         dev / zmp::stable_region_half_width(self.model.legs.ski_distance, theta)
     }
 
+    /// [`LowLevelController::inclination_margins`] at speed `speed` on a ground inclination `psi`
+    /// (for planning ahead: the controller's own state is left as it is).
+    pub fn margins_at(&self, speed: f64, psi: f64, lc: f64, target: f64) -> [f64; 2] {
+        let mut c = self.clone();
+        c.speed = speed;
+        c.psi = psi;
+        c.inclination_margins(lc, target)
+    }
+
     /// Inclination margins: the interval of `theta` whose static ZMP (in a steady turn at that
     /// inclination) stays within the margin fraction of `b_sr`, within the legs' reach. At speed
     /// the feasible inclinations can split into a band around upright and bands of carving

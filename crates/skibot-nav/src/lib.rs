@@ -534,23 +534,18 @@ impl Navigator {
         &self.landmarks[..self.count]
     }
 
-    /// The largest curvature the margins allow now, for a left (`sign > 0`) or right turn.
+    /// The largest curvature to ask for now, for a left (`sign > 0`) or right turn: what the
+    /// carving ski gives at the margins' deepest inclination that way, and no more than at
+    /// `max_edging_deg`.
     fn max_curvature(&self, up: &LowerState, sign: f64) -> f64 {
         let th = if sign > 0.0 {
-            up.margin[0]
+            -up.margin[0]
         } else {
             up.margin[1]
         };
-        let k = self
-            .model
+        self.model
             .ski
-            .curvature_abs(th.abs().min(self.p.max_edging_deg.to_radians()));
-        if k > 1e-6 {
-            k
-        } else {
-            let reach = self.model.max_inclination(self.p.stance_height_m);
-            1.0 / self.model.ski.min_radius(reach)
-        }
+            .curvature_abs(th.max(0.0).min(self.p.max_edging_deg.to_radians()))
     }
 
     fn observe(&mut self, o: &GateObservation) {
@@ -722,7 +717,7 @@ impl Navigator {
                 let s = side(g.color, self.flip_sides);
                 // the turn around the gate goes the other way from the side it is passed on
                 let turn = -s;
-                let r = self.p.radius_factor / self.max_curvature(up, turn);
+                let r = self.p.radius_factor / self.max_curvature(up, turn).max(1e-3);
                 let inward = {
                     let (ix, iy) = (g.x - self.x, g.y - self.y);
                     let il = (ix * ix + iy * iy).sqrt().max(1e-6);

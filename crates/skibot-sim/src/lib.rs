@@ -6,6 +6,7 @@
 //! commands; the plant advances one tick in `sim.substeps` sub-steps. All of a tick's messages are
 //! kept in one preallocated [`TickRecord`], which is what gets logged.
 
+pub mod feasibility;
 pub mod log;
 pub mod programme;
 pub mod scenario;
@@ -126,7 +127,7 @@ impl Simulation {
         );
         let sensors = Sensors::new(&s.sensors, s.motor.gear_ratio, s.seed);
         let controller = LowLevelController::new(&model, &s.control, dt);
-        let tracker = summary::Tracker::new(s);
+        let tracker = summary::Tracker::new(s, &plant.model.terrain);
         let model_nav = model.clone();
         Self {
             scenario: s.clone(),

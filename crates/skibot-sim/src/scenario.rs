@@ -197,16 +197,6 @@ impl Scenario {
         }
     }
 
-    /// Whether the course's gates can be skied with turns of the generator's radius (the
-    /// scenario's generator, or the default one for listed gates); `None` without gates.
-    pub fn course_feasible(&self) -> Option<bool> {
-        if self.course.gates.is_empty() {
-            return None;
-        }
-        let g = self.course.generator.clone().unwrap_or_default();
-        Some(g.feasible(&self.course.gates, self.course.gate_width_m))
-    }
-
     /// The scenario with `key = value` overrides applied (`key` a dotted path such as
     /// `control.torso_locked`, `value` in TOML syntax: `true`, `0.3`, `"basic"`).
     pub fn with_overrides(&self, sets: &[(String, String)]) -> Result<Self, ScenarioError> {

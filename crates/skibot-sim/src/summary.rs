@@ -86,8 +86,12 @@ pub struct Summary {
     pub gates_passed: usize,
     /// Gates on the course.
     pub gates_total: usize,
-    /// Whether the course is feasible for the robot's turns (see `CourseGenerator::feasible`).
+    /// Whether this robot can ski the course: its tightest turns at the speeds it will have
+    /// (`feasibility::assess`); `None` without gates.
     pub course_feasible: Option<bool>,
+    /// Why not, when it cannot.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub course_infeasible_reason: Option<String>,
     /// Per-gate results.
     pub gates: Vec<GateResult>,
     /// Control ticks run.
@@ -115,12 +119,14 @@ pub(crate) struct Tracker {
     prev_x: f64,
     next_gate: usize,
     gates: Vec<GateResult>,
+    feasibility: Option<crate::feasibility::Feasibility>,
     pub(crate) error: Option<String>,
 }
 
 impl Tracker {
-    pub(crate) fn new(s: &Scenario) -> Self {
+    pub(crate) fn new(s: &Scenario, terrain: &skibot_world::Terrain) -> Self {
         Self {
+            feasibility: crate::feasibility::assess(s, terrain),
             max_speed: s.course.start_speed_mps,
             final_speed: s.course.start_speed_mps,
             min_phi: 1.0,
@@ -223,7 +229,12 @@ impl Tracker {
             seed: s.seed,
             gates_passed: self.gates.iter().filter(|g| g.passed).count(),
             gates_total: s.course.gates.len(),
-            course_feasible: s.course_feasible(),
+            course_feasible: self.feasibility.as_ref().map(|f| f.feasible),
+            course_infeasible_reason: self
+                .feasibility
+                .as_ref()
+                .filter(|f| !f.feasible)
+                .map(|f| f.reason.clone()),
             gates: self.gates.clone(),
             ticks: self.ticks,
             error: self.error.clone(),

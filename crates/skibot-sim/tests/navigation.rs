@@ -16,25 +16,32 @@ fn run(s: &Scenario) -> (Summary, Simulation) {
 
 #[test]
 fn generated_courses_are_skied() {
+    // every generated course the feasibility test calls feasible is finished, all gates passed
     let base = Scenario::from_toml(
         "[course.generator]\ngates = 6\n[sim]\nduration_s = 60.0\n",
         "gen",
     )
     .unwrap();
-    let mut finished = 0;
+    let (mut feasible, mut finished) = (0, 0);
     for seed in 1..=10 {
         let mut s = base.clone();
         s.seed = seed;
         let (sum, _) = run(&s);
         assert_eq!(sum.gates_total, 6);
-        assert_eq!(sum.course_feasible, Some(true));
         println!(
-            "seed {seed}: {:?}, {}/6 gates, {:.1} s",
-            sum.outcome, sum.gates_passed, sum.time_s
+            "seed {seed}: feasible {:?}, {:?}, {}/6 gates, {:.1} s",
+            sum.course_feasible, sum.outcome, sum.gates_passed, sum.time_s
         );
-        finished += usize::from(sum.outcome == Outcome::Finished);
+        if sum.course_feasible == Some(true) {
+            feasible += 1;
+            finished += usize::from(sum.outcome == Outcome::Finished && sum.gates_passed == 6);
+        }
     }
-    assert!(finished >= 9, "{finished}/10 generated courses");
+    assert!(feasible >= 3, "{feasible}/10 generated courses feasible");
+    assert_eq!(
+        finished, feasible,
+        "{finished} of {feasible} feasible courses finished"
+    );
 }
 
 #[test]
@@ -264,4 +271,52 @@ fn extreme_but_valid_camera_and_light_settings_run_without_panic() {
             assert!(frames >= 58, "{frames}");
         }
     }
+}
+
+/// The summary's feasibility verdict for `toml` on the paper's scenario.
+fn verdict(toml: &str) -> (Option<bool>, Option<String>) {
+    let (s, _) = run(&Scenario::from_toml(toml, "feasibility").unwrap());
+    (s.course_feasible, s.course_infeasible_reason)
+}
+
+#[test]
+fn the_feasibility_test_follows_the_robots_turns_at_its_speeds() {
+    // the paper's course is feasible
+    let (ok, why) = verdict("");
+    assert_eq!(ok, Some(true), "{why:?}");
+    // gates 8 m apart need turns tighter than the ski carves: named, with the gate
+    let tight = "[course]\nfinish_x_m = 50.0\ngates = [{ x_m = 15.0, y_m = -1.5, color = \"blue\" }, { x_m = 23.0, y_m = 1.5, color = \"red\" }, { x_m = 31.0, y_m = -1.5, color = \"blue\" }]\n";
+    let (ok, why) = verdict(tight);
+    let why = why.unwrap_or_default();
+    println!("8 m gates: {why}");
+    assert_eq!(ok, Some(false));
+    assert!(
+        why.contains("gate 1") && why.contains("carving radius"),
+        "{why}"
+    );
+    // on a 15 degree slope the robot is too fast for the margins to allow the turns
+    let (ok, why) = verdict("[terrain]\nslope_deg = 15.0\n");
+    let why = why.unwrap_or_default();
+    println!("15 degrees: {why}");
+    assert_eq!(ok, Some(false));
+    assert!(why.contains("margins") || why.contains("grip"), "{why}");
+}
+
+#[test]
+fn the_generator_makes_feasible_and_infeasible_courses() {
+    let base = Scenario::from_toml("[course.generator]\ngates = 6\n", "gen").unwrap();
+    let (mut yes, mut no) = (0, 0);
+    for seed in 1..=20 {
+        let mut s = base.clone();
+        s.seed = seed;
+        s.resolve();
+        let terrain = s.validate(Path::new("."), "test").expect("valid");
+        match skibot_sim::feasibility::assess(&s, &terrain).map(|f| f.feasible) {
+            Some(true) => yes += 1,
+            Some(false) => no += 1,
+            None => panic!("generated courses have gates"),
+        }
+    }
+    println!("of 20 generated courses, {yes} feasible and {no} not");
+    assert!(yes >= 3 && no >= 3, "{yes} feasible, {no} not");
 }

@@ -36,27 +36,22 @@ pub struct Gate {
 pub struct CourseGenerator {
     /// Number of gates (6).
     pub gates: usize,
-    /// Distance between consecutive gates along the fall line, `[min, max]` m (15, 21).
+    /// Distance between consecutive gates along the fall line, `[min, max]` m (11, 21: the
+    /// robot can ski some of these courses and not others; each run's summary says which).
     pub spacing_m: [f64; 2],
     /// Offset of a gate from the fall line, `[min, max]` m (0.8, 2.2).
     pub offset_m: [f64; 2],
     /// The first gate's distance below the start, m (10).
     pub first_m: f64,
-    /// Turn radius the feasibility test assumes the robot can hold, m (9.5).
-    pub turn_radius_m: f64,
-    /// Clearance kept from a fence's end in the feasibility test, m (0.6).
-    pub clearance_m: f64,
 }
 
 impl Default for CourseGenerator {
     fn default() -> Self {
         Self {
             gates: 6,
-            spacing_m: [15.0, 21.0],
+            spacing_m: [11.0, 21.0],
             offset_m: [0.8, 2.2],
             first_m: 10.0,
-            turn_radius_m: 9.5,
-            clearance_m: 0.6,
         }
     }
 }
@@ -97,8 +92,6 @@ impl CourseGenerator {
         }
         c.positive(&format!("{prefix}.spacing_m[0]"), self.spacing_m[0]);
         c.positive(&format!("{prefix}.first_m"), self.first_m);
-        c.positive(&format!("{prefix}.turn_radius_m"), self.turn_radius_m);
-        c.non_negative(&format!("{prefix}.clearance_m"), self.clearance_m);
     }
 
     /// The gates for `seed`, starting below `start_x`, with blue fences on the right of the fall
@@ -126,25 +119,6 @@ impl CourseGenerator {
                 }
             })
             .collect()
-    }
-
-    /// Whether a robot holding turns of `turn_radius_m` can ski from each gate's passing point
-    /// to the next one's: two opposite arcs of that radius over the gates' spacing must cover
-    /// the lateral distance between the passing points.
-    pub fn feasible(&self, gates: &[Gate], fence_width: f64) -> bool {
-        let r = self.turn_radius_m;
-        let pass = 0.5 * fence_width + self.clearance_m;
-        gates.windows(2).all(|w| {
-            let (a, b) = (&w[0], &w[1]);
-            let lateral = (b.y_m - a.y_m).abs() + 2.0 * pass;
-            let half = 0.5 * (b.x_m - a.x_m);
-            let reach = if half >= r {
-                2.0 * r
-            } else {
-                2.0 * r * (1.0 - (1.0 - (half / r).powi(2)).sqrt())
-            };
-            lateral <= reach
-        })
     }
 }
 
@@ -279,32 +253,10 @@ mod tests {
             assert_ne!(w[0].color, w[1].color);
             assert!(w[0].y_m * w[1].y_m < 0.0, "alternate sides");
             let dx = w[1].x_m - w[0].x_m;
-            assert!((15.0..=21.0).contains(&dx));
+            assert!((11.0..=21.0).contains(&dx));
         }
         for gate in &a {
             assert_eq!(gate.color == GateColor::Blue, gate.y_m < 0.0);
         }
-    }
-
-    #[test]
-    fn feasibility_follows_the_turn_geometry() {
-        let g = CourseGenerator::default();
-        let course = |dx: f64, off: f64| {
-            vec![
-                Gate {
-                    x_m: 10.0,
-                    y_m: -off,
-                    color: GateColor::Blue,
-                },
-                Gate {
-                    x_m: 10.0 + dx,
-                    y_m: off,
-                    color: GateColor::Red,
-                },
-            ]
-        };
-        assert!(g.feasible(&course(15.0, 1.5), 0.6));
-        assert!(!g.feasible(&course(8.0, 1.5), 0.6));
-        assert!(!g.feasible(&course(15.0, 6.0), 0.6));
     }
 }
