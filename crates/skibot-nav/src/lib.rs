@@ -261,6 +261,57 @@ fn biarc_first(p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) -> (f64, [f64; 2]) 
     (2.0 * (t0[0] * w[1] - t0[1] * w[0]) / ww, m)
 }
 
+/// The equal-tangent-length biarc from `p0` heading `h0` to `p1` heading `h1`: two circular arcs
+/// meeting tangentially at `junction`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Biarc {
+    /// Curvature of the first arc, 1/m (positive left).
+    pub k1: f64,
+    /// Its length, m.
+    pub len1: f64,
+    /// Curvature of the second arc, 1/m.
+    pub k2: f64,
+    /// Its length, m.
+    pub len2: f64,
+    /// Where the arcs meet.
+    pub junction: [f64; 2],
+    /// Heading at the junction, rad.
+    pub junction_heading: f64,
+}
+
+impl Biarc {
+    /// The biarc from `p0` heading `h0` to `p1` heading `h1`.
+    pub fn new(p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) -> Self {
+        let (k1, m) = biarc_first(p0, h0, p1, h1);
+        let arc_len = |a: [f64; 2], b: [f64; 2], k: f64| {
+            let c = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            if k.abs() < 1e-9 {
+                c
+            } else {
+                2.0 * (0.5 * c * k.abs()).min(1.0).asin() / k.abs()
+            }
+        };
+        let len1 = arc_len(p0, m, k1);
+        let hm = h0 + k1 * len1;
+        let t = [hm.cos(), hm.sin()];
+        let w = [p1[0] - m[0], p1[1] - m[1]];
+        let ww = w[0] * w[0] + w[1] * w[1];
+        let k2 = if ww > 1e-12 {
+            2.0 * (t[0] * w[1] - t[1] * w[0]) / ww
+        } else {
+            0.0
+        };
+        Self {
+            k1,
+            len1,
+            k2,
+            len2: arc_len(m, p1, k2),
+            junction: m,
+            junction_heading: hm,
+        }
+    }
+}
+
 /// A line sampled every [`Polyline::STEP`] metres, in a fixed buffer (no allocation).
 #[derive(Debug, Clone)]
 struct Polyline {
@@ -323,25 +374,9 @@ impl Polyline {
 
     /// Appends the biarc from `p0` heading `h0` to `p1` heading `h1` (without `p0`).
     fn biarc(&mut self, p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) {
-        let (k1, m) = biarc_first(p0, h0, p1, h1);
-        let arc_len = |a: [f64; 2], b: [f64; 2], k: f64| {
-            let c = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-            if k.abs() < 1e-9 {
-                c
-            } else {
-                2.0 * (0.5 * c * k.abs()).min(1.0).asin() / k.abs()
-            }
-        };
-        let hm = self.arc(p0, h0, k1, arc_len(p0, m, k1));
-        let t = [hm.cos(), hm.sin()];
-        let w = [p1[0] - m[0], p1[1] - m[1]];
-        let ww = w[0] * w[0] + w[1] * w[1];
-        let k2 = if ww > 1e-12 {
-            2.0 * (t[0] * w[1] - t[1] * w[0]) / ww
-        } else {
-            0.0
-        };
-        self.arc(m, hm, k2, arc_len(m, p1, k2));
+        let b = Biarc::new(p0, h0, p1, h1);
+        let hm = self.arc(p0, h0, b.k1, b.len1);
+        self.arc(b.junction, hm, b.k2, b.len2);
     }
 
     /// Where `p` stands against the line: the line's heading and curvature at its point nearest

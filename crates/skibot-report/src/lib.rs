@@ -234,13 +234,18 @@ fn deg(a: &[f64]) -> Vec<f64> {
     a.iter().map(|v| v.to_degrees()).collect()
 }
 
-/// Writes the figures for a run into `dir` and returns their file stems.
+/// A line on the slope to draw beside the run's path: its label, `x` and `y`.
+pub type Line<'a> = (&'a str, &'a [f64], &'a [f64]);
+
+/// Writes the figures for a run into `dir` and returns their file stems; `optimal` is the
+/// quickest line through the gates, drawn beside the path.
 pub fn write_figures(
     dir: &Path,
     log: &Log,
     gates: &[Mark],
     estimates: &[Mark],
     locked: Option<&Log>,
+    optimal: Option<Line>,
 ) -> Result<Vec<String>, ReportError> {
     register_font();
     let t = log.col("t");
@@ -263,9 +268,12 @@ pub fn write_figures(
                     match name {
                         "path" => {
                             let marks: Vec<(Mark, bool)> = gates.iter().map(|g| (*g, false)).collect();
+                            let mut s = vec![Series { label: "robot", x: log.col("x"), y: log.col("y").to_vec(), color: C1 }];
+                            if let Some((label, x, y)) = optimal {
+                                s.push(Series { label, x, y: y.to_vec(), color: C2 });
+                            }
                             chart(&root, "Path on the slope (fig. 12)", "x down the fall line [m]", "y [m]",
-                                &[Series { label: "robot", x: log.col("x"), y: log.col("y").to_vec(), color: C1 }],
-                                &[], &marks, None)?;
+                                &s, &[], &marks, None)?;
                         }
                         "forces" => chart(&root, "Ground reaction forces of both skis (fig. 13)", "t [s]", "normal force [N]",
                             &[Series { label: "left ski", x: t, y: log.col("fn_l").to_vec(), color: C1 },
@@ -337,6 +345,63 @@ pub fn write_figures(
         made.push(name.to_string());
     }
     Ok(made)
+}
+
+/// Draws `lines` on the slope with the gates as `DIR/NAME.png` and `.svg`.
+pub fn write_line_figure(
+    dir: &Path,
+    name: &str,
+    title: &str,
+    gates: &[Mark],
+    lines: &[Line],
+) -> Result<(), ReportError> {
+    register_font();
+    let marks: Vec<(Mark, bool)> = gates.iter().map(|g| (*g, false)).collect();
+    let colors = [C1, C2, C3, C4];
+    let series: Vec<Series> = lines
+        .iter()
+        .enumerate()
+        .map(|(i, (label, x, y))| Series {
+            label,
+            x,
+            y: y.to_vec(),
+            color: colors[i % colors.len()],
+        })
+        .collect();
+    let png = dir.join(format!("{name}.png"));
+    let svg = dir.join(format!("{name}.svg"));
+    let draw = |which: &str| -> Result<(), String> {
+        macro_rules! body {
+            ($root:expr) => {{
+                let root = $root;
+                root.fill(&WHITE).map_err(|e| e.to_string())?;
+                chart(
+                    &root,
+                    title,
+                    "x down the fall line [m]",
+                    "y [m]",
+                    &series,
+                    &[],
+                    &marks,
+                    None,
+                )?;
+                root.present().map_err(|e| e.to_string())?;
+            }};
+        }
+        if which == "png" {
+            body!(BitMapBackend::new(&png, (1000, 360)).into_drawing_area());
+        } else {
+            body!(SVGBackend::new(&svg, (1000, 360)).into_drawing_area());
+        }
+        Ok(())
+    };
+    for which in ["png", "svg"] {
+        draw(which).map_err(|reason| ReportError::Draw {
+            figure: format!("{name}.{which}"),
+            reason,
+        })?;
+    }
+    Ok(())
 }
 
 /// Writes `index.html`: the summary beside the figures.

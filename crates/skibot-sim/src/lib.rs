@@ -8,6 +8,7 @@
 
 pub mod feasibility;
 pub mod log;
+pub mod optimal;
 pub mod programme;
 pub mod scenario;
 pub mod summary;
@@ -96,6 +97,7 @@ pub struct Simulation {
     perception: Perception,
     nav: NavDetail,
     vision: Option<Vision>,
+    optimal: Option<optimal::OptimalLine>,
 }
 
 impl Simulation {
@@ -127,7 +129,12 @@ impl Simulation {
         );
         let sensors = Sensors::new(&s.sensors, s.motor.gear_ratio, s.seed);
         let controller = LowLevelController::new(&model, &s.control, dt);
-        let tracker = summary::Tracker::new(s, &plant.model.terrain);
+        // the quickest line for this robot, the yardstick of the run's time
+        let optimal = (s.optimal.enabled && s.upper == Upper::Navigation)
+            .then(|| optimal::optimal_line(s, &plant.model.terrain).ok())
+            .flatten();
+        let tracker =
+            summary::Tracker::new(s, &plant.model.terrain, optimal.as_ref().map(|o| o.time_s));
         let model_nav = model.clone();
         Self {
             scenario: s.clone(),
@@ -167,6 +174,7 @@ impl Simulation {
             perception: Perception::nothing(0.0, s.perception.range_m),
             nav: NavDetail::default(),
             vision: s.renders().then(|| Vision::new(s, &plant.model.terrain)),
+            optimal,
             plant,
         }
     }
@@ -279,6 +287,12 @@ impl Simulation {
         let v = self.vision.as_mut()?;
         v.render_chase(&self.scenario, &self.plant);
         Some(&v.chase)
+    }
+
+    /// The quickest line through the gates for this robot, when `optimal.enabled` and
+    /// navigation drives the run.
+    pub fn optimal(&self) -> Option<&optimal::OptimalLine> {
+        self.optimal.as_ref()
     }
 
     /// The gates navigation has estimated so far (paper fig. 19).

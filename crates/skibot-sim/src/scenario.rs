@@ -123,6 +123,8 @@ pub struct Scenario {
     pub rates: Rates,
     /// Simulation settings.
     pub sim: SimParams,
+    /// The time-optimal yardstick.
+    pub optimal: crate::optimal::OptimalParams,
 }
 
 /// The built-in scenarios (`preset = "..."` in a scenario file, `--preset` on the command line).
@@ -177,6 +179,7 @@ impl Scenario {
             initial: InitialPose::default(),
             rates: Rates::default(),
             sim: SimParams::default(),
+            optimal: crate::optimal::OptimalParams::default(),
         }
     }
 
@@ -492,6 +495,7 @@ impl Scenario {
         }
         self.programme.check("programme", &mut c);
         self.navigation.check("navigation", &mut c);
+        self.optimal.check("optimal", &mut c);
         self.perception.check("perception", &mut c);
         self.check_vision(&mut c);
         if self.upper == Upper::Navigation && self.course.gates.is_empty() {

@@ -92,6 +92,12 @@ pub struct Summary {
     /// Why not, when it cannot.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub course_infeasible_reason: Option<String>,
+    /// Time of the quickest line through the gates for this robot (`optimal::optimal_line`), s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub optimal_time_s: Option<f64>,
+    /// This run's time over the optimal line's, when the run finished with every gate passed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_vs_optimal: Option<f64>,
     /// Per-gate results.
     pub gates: Vec<GateResult>,
     /// Control ticks run.
@@ -120,13 +126,19 @@ pub(crate) struct Tracker {
     next_gate: usize,
     gates: Vec<GateResult>,
     feasibility: Option<crate::feasibility::Feasibility>,
+    optimal_time: Option<f64>,
     pub(crate) error: Option<String>,
 }
 
 impl Tracker {
-    pub(crate) fn new(s: &Scenario, terrain: &skibot_world::Terrain) -> Self {
+    pub(crate) fn new(
+        s: &Scenario,
+        terrain: &skibot_world::Terrain,
+        optimal_time: Option<f64>,
+    ) -> Self {
         Self {
             feasibility: crate::feasibility::assess(s, terrain),
+            optimal_time,
             max_speed: s.course.start_speed_mps,
             final_speed: s.course.start_speed_mps,
             min_phi: 1.0,
@@ -235,6 +247,11 @@ impl Tracker {
                 .as_ref()
                 .filter(|f| !f.feasible)
                 .map(|f| f.reason.clone()),
+            optimal_time_s: self.optimal_time,
+            time_vs_optimal: self
+                .optimal_time
+                .filter(|_| outcome == Outcome::Finished && self.gates.iter().all(|g| g.passed))
+                .map(|o| t / o),
             gates: self.gates.clone(),
             ticks: self.ticks,
             error: self.error.clone(),

@@ -320,3 +320,56 @@ fn the_generator_makes_feasible_and_infeasible_courses() {
     println!("of 20 generated courses, {yes} feasible and {no} not");
     assert!(yes >= 3 && no >= 3, "{yes} feasible, {no} not");
 }
+
+#[test]
+fn the_quickest_line_down_the_fall_line_is_the_straight_descent() {
+    // gates whose fences end 0.35 m either side of the fall line: the straight run down it
+    // passes them all, so the quickest line is that run (speed from the slope, friction, drag)
+    let s = Scenario::from_toml(
+        "[course]\nfinish_x_m = 60.0\ngates = [{ x_m = 20.0, y_m = -0.65, color = \"blue\" }, { x_m = 40.0, y_m = 0.65, color = \"red\" }]\n[optimal]\nmin_clearance_m = 0.05\n",
+        "straight",
+    )
+    .unwrap();
+    let terrain = s.validate(Path::new("."), "test").unwrap();
+    let o = skibot_sim::optimal::optimal_line(&s, &terrain).unwrap();
+    // the straight descent by the same point mass, integrated finely
+    let (g, a) = (s.snow.gravity_mps2, s.terrain.slope_deg.to_radians());
+    let m: f64 = 19.0;
+    let k = 0.5 * s.snow.air_density_kgm3 * s.snow.drag_area_m2 / m;
+    let (mut x, mut v, mut t) = (s.course.start_x_m, s.course.start_speed_mps, 0.0);
+    let ds = 1e-3;
+    while x < s.course.finish_x_m {
+        let acc = g * (a.sin() - s.snow.friction * a.cos()) - k * v * v;
+        let v1 = (v * v + 2.0 * acc * ds).sqrt();
+        t += 2.0 * ds / (v + v1);
+        v = v1;
+        x += ds * a.cos();
+    }
+    println!("quickest line {:.3} s, straight descent {t:.3} s", o.time_s);
+    assert!((o.time_s - t).abs() < 0.01 * t, "{} vs {t}", o.time_s);
+}
+
+#[test]
+fn navigation_is_no_quicker_than_the_quickest_line_and_a_finer_search_no_slower() {
+    let s = Scenario::default();
+    let (sum, _) = run(&s);
+    let o = sum
+        .optimal_time_s
+        .expect("the default run has a quickest line");
+    println!(
+        "navigation {:.2} s, quickest line {o:.2} s ({:.3})",
+        sum.time_s,
+        sum.time_s / o
+    );
+    assert_eq!(sum.outcome, Outcome::Finished);
+    assert!(sum.time_s > 0.98 * o, "{} vs {o}", sum.time_s);
+    let fine = Scenario::from_toml(
+        "[optimal]\nlateral_step_m = 0.1\nlateral_steps = 24\nheading_step_deg = 2.5\nheading_steps = 16\n",
+        "fine",
+    )
+    .unwrap();
+    let terrain = fine.validate(Path::new("."), "test").unwrap();
+    let f = skibot_sim::optimal::optimal_line(&fine, &terrain).unwrap();
+    println!("finer search {:.3} s", f.time_s);
+    assert!(f.time_s <= o * 1.002, "{} vs {o}", f.time_s);
+}

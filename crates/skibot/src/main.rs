@@ -86,6 +86,25 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Compute the quickest line through the gates for this robot (its turn limits against its
+    /// speed, the slope's gain, friction and drag, the edge changes) and write optimal.json and
+    /// optimal.png/svg.
+    Optimal {
+        /// Scenario file (TOML); omit for the built-in default.
+        scenario: Option<PathBuf>,
+        /// A built-in scenario instead.
+        #[arg(long, conflicts_with = "scenario")]
+        preset: Option<String>,
+        /// Output directory.
+        #[arg(long, default_value = "runs/optimal")]
+        out: PathBuf,
+        /// Override the scenario's seed (generated courses follow it).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Override a scenario value (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
     /// The robot's camera and vision.
     Vision {
         #[command(subcommand)]
@@ -300,10 +319,83 @@ fn figures(
             blue: g.color == skibot_world::GateColor::Blue,
         })
         .collect();
-    let made = skibot_report::write_figures(dir, &log, &gates, estimates, locked.as_ref())?;
+    // the quickest line, when the run wrote it
+    let optimal: Option<skibot_sim::optimal::OptimalLine> =
+        std::fs::read_to_string(dir.join("optimal.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+    let line = optimal.as_ref().map(|o| {
+        (
+            o.line.iter().map(|p| p.x).collect::<Vec<_>>(),
+            o.line.iter().map(|p| p.y).collect::<Vec<_>>(),
+        )
+    });
+    let made = skibot_report::write_figures(
+        dir,
+        &log,
+        &gates,
+        estimates,
+        locked.as_ref(),
+        line.as_ref()
+            .map(|(x, y)| ("quickest line (optimal.json)", &x[..], &y[..])),
+    )?;
     let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap_or_default();
     skibot_report::write_index(dir, &format!("skibot run: {}", s.name), &summary, &made)?;
     Ok(())
+}
+
+/// `skibot optimal`: the quickest line through the gates, as optimal.json and a figure.
+fn optimal(
+    scenario: Option<&Path>,
+    preset_name: Option<&str>,
+    sets: &[String],
+    out: &Path,
+    seed: Option<u64>,
+) -> Result<std::result::Result<(), Invalid>> {
+    let (mut s, dir, name) = match scenario_for(scenario, preset_name, sets) {
+        Ok(v) => v,
+        Err(e) => return Ok(Err(e)),
+    };
+    if let Some(seed) = seed {
+        s.seed = seed;
+    }
+    s.resolve();
+    let terrain = match s.validate(&dir, &name) {
+        Ok(t) => t,
+        Err(e) => return Ok(Err(report(&e))),
+    };
+    let line = skibot_sim::optimal::optimal_line(&s, &terrain)
+        .map_err(|e| anyhow::anyhow!("no optimal line: {e}"))?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let json = serde_json::to_string_pretty(&line)?;
+    std::fs::write(out.join("optimal.json"), format!("{json}\n"))
+        .with_context(|| format!("writing {}/optimal.json", out.display()))?;
+    let gates: Vec<skibot_report::Mark> = s
+        .course
+        .gates
+        .iter()
+        .map(|g| skibot_report::Mark {
+            x: g.x_m,
+            y: g.y_m,
+            blue: g.color == skibot_world::GateColor::Blue,
+        })
+        .collect();
+    let x: Vec<f64> = line.line.iter().map(|p| p.x).collect();
+    let y: Vec<f64> = line.line.iter().map(|p| p.y).collect();
+    skibot_report::write_line_figure(
+        out,
+        "optimal",
+        &format!("Quickest line for this robot: {:.2} s", line.time_s),
+        &gates,
+        &[("quickest line", &x, &y)],
+    )?;
+    println!("{:.3}", line.time_s);
+    eprintln!(
+        "quickest line: {:.3} s (written to {})",
+        line.time_s,
+        out.display()
+    );
+    Ok(Ok(()))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -380,6 +472,13 @@ fn run(
     let json = serde_json::to_string_pretty(&summary)?;
     std::fs::write(out.join("summary.json"), format!("{json}\n"))
         .with_context(|| format!("writing {}/summary.json", out.display()))?;
+    if let Some(o) = sim.optimal() {
+        std::fs::write(
+            out.join("optimal.json"),
+            serde_json::to_string_pretty(o)? + "\n",
+        )
+        .with_context(|| format!("writing {}/optimal.json", out.display()))?;
+    }
     if !no_log && !no_figures {
         let estimates: Vec<skibot_report::Mark> = sim
             .landmarks()
@@ -502,6 +601,13 @@ fn main() -> ExitCode {
             &out,
             quiet,
         ),
+        Command::Optimal {
+            scenario,
+            preset,
+            out,
+            seed,
+            sets,
+        } => optimal(scenario.as_deref(), preset.as_deref(), &sets, &out, seed),
         Command::Vision { command } => match command {
             VisionCommand::Render {
                 scenario,

@@ -109,7 +109,7 @@ pub(crate) fn sweep(
     let mut w = std::io::BufWriter::new(
         std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?,
     );
-    writeln!(w, "seed,outcome,gates_passed,gates_total,course_feasible,time_s,distance_m,max_speed_mps,max_zmp_deviation_ratio,model_max_zmp_deviation_ratio,time_beyond_half_fraction,min_clearance_m,max_ski_force_n,error")?;
+    writeln!(w, "seed,outcome,gates_passed,gates_total,course_feasible,time_s,distance_m,max_speed_mps,max_zmp_deviation_ratio,model_max_zmp_deviation_ratio,time_beyond_half_fraction,min_clearance_m,max_ski_force_n,optimal_time_s,time_vs_optimal,error")?;
     let mut n = SweepSummary {
         scenario: base.name.clone(),
         runs: count,
@@ -165,7 +165,7 @@ pub(crate) fn sweep(
                 let outcome = serde_json::to_value(s.outcome)?;
                 writeln!(
                     w,
-                    "{},{},{},{},{},{},{},{},{},{},{},{},{},",
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},",
                     r.seed,
                     outcome.as_str().unwrap_or("?"),
                     s.gates_passed,
@@ -182,7 +182,9 @@ pub(crate) fn sweep(
                     } else {
                         String::new()
                     },
-                    s.max_ski_force_n
+                    s.max_ski_force_n,
+                    s.optimal_time_s.map_or(String::new(), |v| v.to_string()),
+                    s.time_vs_optimal.map_or(String::new(), |v| v.to_string())
                 )?;
             }
             None => {
@@ -192,7 +194,7 @@ pub(crate) fn sweep(
                     .clone()
                     .unwrap_or_default()
                     .replace([',', '\n'], ";");
-                writeln!(w, "{},invalid,,,,,,,,,,,,{e}", r.seed)?;
+                writeln!(w, "{},invalid,,,,,,,,,,,,,,{e}", r.seed)?;
             }
         }
     }

@@ -1,0 +1,465 @@
+//! A time-optimal yardstick: the quickest line through the gates for this robot.
+//!
+//! Dynamic programming over the gates (the approach of quickest-descent slalom studies): at each
+//! gate's line across the slope the state is where the line crosses it (from the fence's end
+//! outward, `optimal.lateral_step_m` apart) and its heading there (`optimal.heading_step_deg`
+//! apart). Consecutive states are joined by biarcs (two circular arcs, with a straight edge change
+//! between them of half the time the lower level's slew rate takes from one edge to the other), and
+//! each join is skied by a point mass with the robot's mass:
+//! `dv/dt = g_t - mu |F| / m - rho Cd A v^2 / (2 m)`, with `g_t` the slope's gravity along the
+//! line and `|F| = m sqrt((g cos(slope))^2 + (v^2 kappa)^2)` (friction grows with the turn's load,
+//! as in the plant). A join is allowed only where the curvature is within the robot's tightest turn
+//! at the speed it has there ([`TurnLimits`]: the carving radius at navigation's deepest edging,
+//! the margins reachable from upright, the edges' grip). Each state keeps its quickest arrival and
+//! the speed of that arrival (a label-setting approximation: a quicker arrival is taken to be the
+//! better start for what follows, which holds when the quicker arrival is also the faster one).
+//! The last gate is joined to the finish line, crossed along any heading.
+
+use serde::Serialize;
+use skibot_control::LowLevelController;
+use skibot_model::RobotModel;
+use skibot_nav::Biarc;
+use skibot_world::{GateColor, Terrain};
+
+use crate::Scenario;
+
+/// The robot's tightest turn against its speed, tabulated.
+#[derive(Debug, Clone)]
+pub struct TurnLimits {
+    step: f64,
+    kappa: Vec<f64>,
+}
+
+impl TurnLimits {
+    /// The limits of the scenario's robot (its own model) from 0 to `v_max` m/s.
+    pub fn new(s: &Scenario, v_max: f64) -> Self {
+        let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
+        let c = LowLevelController::new(&model, &s.control, 1.0 / s.rates.control_hz);
+        let lc = s.navigation.stance_height_m;
+        let max_edge = s
+            .navigation
+            .max_edging_deg
+            .to_radians()
+            .min(model.max_inclination(lc));
+        let step = 0.25;
+        let n = (v_max / step).ceil() as usize + 2;
+        let g = s.snow.gravity_mps2;
+        let kappa = (0..n)
+            .map(|i| {
+                let v = i as f64 * step;
+                let m = c.margins_at(v, 0.0, lc, 0.0);
+                let deepest = m[1].min(-m[0]).max(0.0).min(max_edge);
+                let carve = model.ski.curvature_abs(deepest);
+                let grip = if v > 0.1 {
+                    s.contact.lateral_friction * g / (v * v)
+                } else {
+                    f64::INFINITY
+                };
+                carve.min(grip)
+            })
+            .collect();
+        Self { step, kappa }
+    }
+
+    /// The largest curvature the robot holds at speed `v`, 1/m.
+    pub fn at(&self, v: f64) -> f64 {
+        let x = (v / self.step).max(0.0);
+        let i = (x as usize).min(self.kappa.len() - 2);
+        let f = (x - i as f64).min(1.0);
+        self.kappa[i] + f * (self.kappa[i + 1] - self.kappa[i])
+    }
+
+    /// The largest curvature at any speed, 1/m.
+    pub fn max(&self) -> f64 {
+        self.kappa.iter().copied().fold(0.0, f64::max)
+    }
+}
+
+/// One point of the quickest line.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct LinePoint {
+    /// Time, s.
+    pub t: f64,
+    /// Position down the slope, m.
+    pub x: f64,
+    /// Position across, m.
+    pub y: f64,
+    /// Speed, m/s.
+    pub v: f64,
+    /// Curvature, 1/m.
+    pub kappa: f64,
+}
+
+/// The quickest line through the course.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct OptimalLine {
+    /// Time from the start to the finish line, s.
+    pub time_s: f64,
+    /// Where and when the line crosses each gate's line: `[x, y, heading_rad, speed, t]`.
+    pub gates: Vec<[f64; 5]>,
+    /// The line, sampled every half metre.
+    pub line: Vec<LinePoint>,
+}
+
+/// Why there is no optimal line.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OptimalError {
+    /// The course has no gates.
+    #[error("the course has no gates")]
+    NoGates,
+    /// No line through the gates stays within the robot's turns.
+    #[error("no line through gate {0} stays within the robot's turns at its speeds")]
+    NoLine(usize),
+}
+
+/// The physics the point mass skis by.
+struct Skier<'a> {
+    terrain: &'a Terrain,
+    limits: &'a TurnLimits,
+    g: f64,
+    mu: f64,
+    drag: f64,
+    slew: f64,
+    max_edge: f64,
+}
+
+/// Where the point mass is: position, heading, speed and time.
+#[derive(Debug, Clone, Copy)]
+struct Skiing {
+    p: [f64; 2],
+    h: f64,
+    v: f64,
+    t: f64,
+}
+
+impl Skier<'_> {
+    /// Skis an arc of curvature `k` over `len` from `at`: where it ends, or `None` where the turn
+    /// is too tight or the line would turn back up the slope. `sample` receives the points passed.
+    fn arc(
+        &self,
+        at: Skiing,
+        k: f64,
+        len: f64,
+        mut sample: impl FnMut(LinePoint),
+    ) -> Option<Skiing> {
+        let steps = ((len / 0.5).ceil() as usize).max(1);
+        let ds = len / steps as f64;
+        let (mut pos, mut head, mut v2, mut t) = (at.p, at.h, at.v * at.v, at.t);
+        for _ in 0..steps {
+            let v_now = v2.sqrt();
+            // within the robot's turns, and always down the slope: a line that turns back
+            // across a gate's line does not pass it once
+            if k.abs() > self.limits.at(v_now) + 1e-9 || head.cos() < 0.05 {
+                return None;
+            }
+            let grad = self.terrain.base_gradient(pos[0], pos[1]);
+            let (c, s) = (head.cos(), head.sin());
+            let rise = grad[0] * c + grad[1] * s;
+            let norm = (1.0 + rise * rise).sqrt();
+            let g_t = -self.g * rise / norm;
+            let g_n = self.g / norm;
+            let side = v2 * k;
+            let a = g_t - self.mu * g_n.hypot(side) - self.drag * v2;
+            let v2_next = (v2 + 2.0 * a * ds).max(1e-4);
+            t += 2.0 * ds / (v2.sqrt() + v2_next.sqrt());
+            v2 = v2_next;
+            let mid = head + 0.5 * k * ds;
+            pos = [pos[0] + ds * mid.cos(), pos[1] + ds * mid.sin()];
+            head += k * ds;
+            sample(LinePoint {
+                t,
+                x: pos[0],
+                y: pos[1],
+                v: v2.sqrt(),
+                kappa: k,
+            });
+        }
+        Some(Skiing {
+            p: pos,
+            h: head,
+            v: v2.sqrt(),
+            t,
+        })
+    }
+
+    /// Skis the join from `at` to `p1` heading `h1`: two arcs, with the edge change between
+    /// opposite ones run straight; where it ends, or `None`.
+    fn join(
+        &self,
+        at: Skiing,
+        p1: [f64; 2],
+        h1: f64,
+        mut sample: impl FnMut(LinePoint),
+    ) -> Option<Skiing> {
+        let kmax = self.limits.max();
+        let fits = |b: &Biarc| {
+            b.len1.is_finite()
+                && b.len2.is_finite()
+                && b.len1 + b.len2 <= 500.0
+                && b.k1.abs() <= kmax + 1e-9
+                && b.k2.abs() <= kmax + 1e-9
+        };
+        // the straight edge change shifts the second arc along the junction's heading: the
+        // biarc is aimed short of p1 by it (two passes settle the shift)
+        let mut b = Biarc::new(at.p, at.h, p1, h1);
+        let mut straight = 0.0;
+        for _ in 0..2 {
+            if !fits(&b) {
+                return None;
+            }
+            straight = if b.k1 * b.k2 < 0.0 {
+                // at the speed reached by the junction (bounded by the start's and the
+                // slope's gain over the first arc)
+                let v1 = (at.v * at.v + 2.0 * self.g * b.len1).sqrt();
+                v1 * self.max_edge.min(1.0) / self.slew
+            } else {
+                0.0
+            };
+            let u = [b.junction_heading.cos(), b.junction_heading.sin()];
+            b = Biarc::new(
+                at.p,
+                at.h,
+                [p1[0] - straight * u[0], p1[1] - straight * u[1]],
+                h1,
+            );
+        }
+        if !fits(&b) {
+            return None;
+        }
+        let mut now = self.arc(at, b.k1, b.len1, &mut sample)?;
+        now.p = b.junction;
+        now.h = b.junction_heading;
+        if straight > 1e-3 {
+            now = self.arc(now, 0.0, straight, &mut sample)?;
+        }
+        let end = self.arc(now, b.k2, b.len2, &mut sample)?;
+        // the shift settled: the line ends at the gate's point
+        if (end.p[0] - p1[0]).hypot(end.p[1] - p1[1]) > 0.1 {
+            return None;
+        }
+        Some(end)
+    }
+}
+
+/// The quickest line through the scenario's gates on `terrain`.
+pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, OptimalError> {
+    let gates = &s.course.gates;
+    if gates.is_empty() {
+        return Err(OptimalError::NoGates);
+    }
+    let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
+    let limits = TurnLimits::new(s, 40.0);
+    let o = &s.optimal;
+    let skier = Skier {
+        terrain,
+        limits: &limits,
+        g: s.snow.gravity_mps2,
+        mu: s.snow.friction,
+        drag: 0.5 * s.snow.air_density_kgm3 * s.snow.drag_area_m2 / model.body.total_mass,
+        slew: s.control.inclination_slew_rate.max(1e-6),
+        max_edge: s.navigation.max_edging_deg.to_radians(),
+    };
+    let c = &s.course;
+    let ny = o.lateral_steps.max(1);
+    let nh = 2 * o.heading_steps + 1;
+    let hstep = o.heading_step_deg.to_radians();
+    let heading = |j: usize| (j as f64 - o.heading_steps as f64) * hstep;
+    // per gate: the states' (time, speed, predecessor)
+    #[derive(Clone, Copy)]
+    struct Label {
+        t: f64,
+        v: f64,
+        from: usize,
+    }
+    let none = Label {
+        t: f64::INFINITY,
+        v: 0.0,
+        from: usize::MAX,
+    };
+    let point = |gi: usize, iy: usize| -> [f64; 2] {
+        let g = &gates[gi];
+        let outward = match (g.color, c.flip_sides) {
+            (GateColor::Blue, false) | (GateColor::Red, true) => -1.0,
+            _ => 1.0,
+        };
+        let off = 0.5 * c.gate_width_m + o.min_clearance_m + iy as f64 * o.lateral_step_m;
+        [g.x_m, g.y_m + outward * off]
+    };
+    let mut labels: Vec<Vec<Label>> = Vec::with_capacity(gates.len());
+    for gi in 0..gates.len() {
+        let mut here = vec![none; ny * nh];
+        for iy in 0..ny {
+            let p1 = point(gi, iy);
+            for jh in 0..nh {
+                let h1 = heading(jh);
+                let best = &mut here[iy * nh + jh];
+                if gi == 0 {
+                    let p0 = [c.start_x_m, c.start_y_m];
+                    let h0 = c.start_heading_deg.to_radians();
+                    let at = Skiing {
+                        p: p0,
+                        h: h0,
+                        v: c.start_speed_mps,
+                        t: 0.0,
+                    };
+                    if let Some(e) = skier.join(at, p1, h1, |_| {}) {
+                        *best = Label {
+                            t: e.t,
+                            v: e.v,
+                            from: 0,
+                        };
+                    }
+                } else {
+                    for (k, l) in labels[gi - 1].iter().enumerate() {
+                        if !l.t.is_finite() || l.t >= best.t {
+                            continue;
+                        }
+                        let p0 = point(gi - 1, k / nh);
+                        let h0 = heading(k % nh);
+                        let at = Skiing {
+                            p: p0,
+                            h: h0,
+                            v: l.v,
+                            t: l.t,
+                        };
+                        if let Some(e) = skier.join(at, p1, h1, |_| {}) {
+                            if e.t < best.t {
+                                *best = Label {
+                                    t: e.t,
+                                    v: e.v,
+                                    from: k,
+                                };
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if here.iter().all(|l| !l.t.is_finite()) {
+            return Err(OptimalError::NoLine(gi));
+        }
+        labels.push(here);
+    }
+    // to the finish line: straight on from the last gate, along the best heading
+    let last = gates.len() - 1;
+    let mut finish = (f64::INFINITY, 0usize);
+    for (k, l) in labels[last].iter().enumerate() {
+        if !l.t.is_finite() {
+            continue;
+        }
+        let p0 = point(last, k / nh);
+        let h0 = heading(k % nh);
+        let len = (c.finish_x_m - p0[0]).max(0.0) / h0.cos().max(0.2);
+        let at = Skiing {
+            p: p0,
+            h: h0,
+            v: l.v,
+            t: l.t,
+        };
+        if let Some(e) = skier.arc(at, 0.0, len, |_| {}) {
+            if e.t < finish.0 {
+                finish = (e.t, k);
+            }
+        }
+    }
+    if !finish.0.is_finite() {
+        return Err(OptimalError::NoLine(last));
+    }
+    // back through the predecessors, then the line sampled forward
+    let mut chain = vec![finish.1; gates.len()];
+    for gi in (1..gates.len()).rev() {
+        chain[gi - 1] = labels[gi][chain[gi]].from;
+    }
+    let mut line = Vec::new();
+    let mut out_gates = Vec::with_capacity(gates.len());
+    let mut at = Skiing {
+        p: [c.start_x_m, c.start_y_m],
+        h: c.start_heading_deg.to_radians(),
+        v: c.start_speed_mps,
+        t: 0.0,
+    };
+    line.push(LinePoint {
+        t: 0.0,
+        x: at.p[0],
+        y: at.p[1],
+        v: at.v,
+        kappa: 0.0,
+    });
+    for (gi, &k) in chain.iter().enumerate() {
+        let p1 = point(gi, k / nh);
+        let h1 = heading(k % nh);
+        let e = skier
+            .join(at, p1, h1, |q| line.push(q))
+            .ok_or(OptimalError::NoLine(gi))?;
+        out_gates.push([p1[0], p1[1], h1, e.v, e.t]);
+        at = Skiing { p: p1, h: h1, ..e };
+    }
+    let len = (c.finish_x_m - at.p[0]).max(0.0) / at.h.cos().max(0.2);
+    skier.arc(at, 0.0, len, |q| line.push(q));
+    Ok(OptimalLine {
+        time_s: finish.0,
+        gates: out_gates,
+        line,
+    })
+}
+
+/// Settings of the time-optimal yardstick (scenario section `[optimal]`).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OptimalParams {
+    /// Compute the quickest line for every run, so that its summary gives `optimal_time_s` (true).
+    pub enabled: bool,
+    /// Closest the line passes a fence's end, m (0.05).
+    pub min_clearance_m: f64,
+    /// Spacing of the crossing points on a gate's line, m (0.2).
+    pub lateral_step_m: f64,
+    /// Crossing points per gate, from the closest outward (12: out to 2.25 m beyond the fence).
+    pub lateral_steps: usize,
+    /// Spacing of the headings at a gate, deg (5).
+    pub heading_step_deg: f64,
+    /// Headings either side of the fall line at a gate (8: +-40 degrees).
+    pub heading_steps: usize,
+}
+
+impl Default for OptimalParams {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            min_clearance_m: 0.05,
+            lateral_step_m: 0.2,
+            lateral_steps: 12,
+            heading_step_deg: 5.0,
+            heading_steps: 8,
+        }
+    }
+}
+
+impl OptimalParams {
+    /// Validates every field, naming it under `prefix`.
+    pub fn check(&self, prefix: &str, c: &mut skibot_model::Checker) {
+        c.non_negative(&format!("{prefix}.min_clearance_m"), self.min_clearance_m);
+        c.positive(&format!("{prefix}.lateral_step_m"), self.lateral_step_m);
+        c.within(
+            &format!("{prefix}.heading_step_deg"),
+            self.heading_step_deg,
+            0.1,
+            45.0,
+        );
+        if !(1..=100).contains(&self.lateral_steps) {
+            c.fail(
+                &format!("{prefix}.lateral_steps"),
+                self.lateral_steps,
+                "must be 1 to 100",
+            );
+        }
+        if self.heading_steps > 100
+            || self.heading_steps as f64 * self.heading_step_deg.max(0.0) >= 90.0
+        {
+            c.fail(
+                &format!("{prefix}.heading_steps"),
+                self.heading_steps,
+                "must be at most 100, with heading_steps * heading_step_deg below 90 degrees",
+            );
+        }
+    }
+}
