@@ -688,10 +688,11 @@ impl LowLevelController {
             1.0
         };
         let mut q3dd_pd = gain * (p.kp_torso * (torso_target - q3) - p.kd_torso * self.q3_rate);
-        if active && !statically_unstable {
-            // moving to the static optimum is not urgent: the torso's own reaction keeps the
-            // dynamic ZMP within torso_zmp_fraction * b_sr (or no further out than a still
-            // torso leaves it)
+        if active && !statically_unstable && q3dd_pd * self.q3_rate >= 0.0 {
+            // moving to the static optimum is not urgent: while the torso speeds up (never
+            // while it brakes, which would let it overrun) its own reaction keeps the dynamic
+            // ZMP within torso_zmp_fraction * b_sr (or no further out than a still torso
+            // leaves it)
             let (still, _) = self.dynamic_zmp(&sw, thdd, 0.0);
             let (unit, _) = self.dynamic_zmp(&sw, thdd, 1.0);
             let slope = unit - still;
