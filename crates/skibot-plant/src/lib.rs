@@ -104,6 +104,10 @@ pub struct Truth {
     pub field: [f64; 2],
     /// Generalised forces of the actuators (motors through the gears), N or N m.
     pub actuator: QVec,
+    /// Every generalised force applied besides the contacts and the field: the actuators, the
+    /// joints' viscous friction and their end stops, N or N m (what a replay of the state in
+    /// another engine applies, with the contact forces at their points).
+    pub applied: QVec,
     /// Motor torques at the shaft, N m.
     pub motor_torque: [f64; 3],
     /// Normal contact force of each ski, N.
@@ -410,6 +414,7 @@ impl PlantModel {
                 }
             }
         }
+        truth.applied = tau;
         // the effective field of the lateral plane
         let gmag = self.snow.gravity_mps2;
         let theta = if fn_sum > 0.0 { theta_w / fn_sum } else { 0.0 };
