@@ -9,7 +9,8 @@
 //! it).
 
 use std::path::PathBuf;
-use std::process::Command;
+
+mod engine;
 
 use serde_json::json;
 use skibot_model::dynamics::QVec;
@@ -82,30 +83,16 @@ fn write_cases(engine: &str) -> PathBuf {
 
 /// Runs `tools/crosscheck/<script>` on the cases.
 fn check(engine: &str, script: &str) {
-    if std::env::var_os("SKIBOT_SKIP_CROSSCHECK").is_some() {
-        eprintln!("SKIBOT_SKIP_CROSSCHECK set: {engine} cross-check skipped");
+    if engine::skipped(&format!("{engine} cross-check")) {
         return;
     }
     let dir = write_cases(engine);
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tools/crosscheck")
-        .join(script);
-    let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
-    let out = Command::new(&python)
-        .arg(&script)
-        .arg(&dir)
-        .output()
-        .unwrap_or_else(|e| {
-            panic!("cannot run {python}: {e} (set SKIBOT_SKIP_CROSSCHECK=1 to skip)")
-        });
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+    engine::run(
+        &format!("{engine} cross-check"),
+        env!("CARGO_MANIFEST_DIR"),
+        script,
+        &dir,
     );
-    println!("{text}");
-    assert!(out.status.success(), "{engine} cross-check failed:\n{text}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -8,7 +8,9 @@
 //! `tools/crosscheck`). Set `SKIBOT_SKIP_CROSSCHECK=1` to skip without the Python packages.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+
+#[path = "../../skibot-model/tests/engine/mod.rs"]
+mod engine;
 
 use serde_json::json;
 use skibot_model::{dof, export, NQ};
@@ -78,30 +80,16 @@ fn write_replay(engine: &str) -> PathBuf {
 }
 
 fn replay(engine: &str, script: &str) {
-    if std::env::var_os("SKIBOT_SKIP_CROSSCHECK").is_some() {
-        eprintln!("SKIBOT_SKIP_CROSSCHECK set: {engine} replay skipped");
+    if engine::skipped(&format!("{engine} replay")) {
         return;
     }
     let dir = write_replay(engine);
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tools/crosscheck")
-        .join(script);
-    let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
-    let out = Command::new(&python)
-        .arg(&script)
-        .arg(&dir)
-        .output()
-        .unwrap_or_else(|e| {
-            panic!("cannot run {python}: {e} (set SKIBOT_SKIP_CROSSCHECK=1 to skip)")
-        });
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+    engine::run(
+        &format!("{engine} replay"),
+        env!("CARGO_MANIFEST_DIR"),
+        script,
+        &dir,
     );
-    println!("{text}");
-    assert!(out.status.success(), "{engine} replay failed:\n{text}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -297,6 +297,19 @@ fn scenario_for(
     Ok((s, dir, name))
 }
 
+/// The course's gates as marks for the figures.
+fn gate_marks(s: &Scenario) -> Vec<skibot_report::Mark> {
+    s.course
+        .gates
+        .iter()
+        .map(|g| skibot_report::Mark {
+            x: g.x_m,
+            y: g.y_m,
+            blue: g.color == skibot_world::GateColor::Blue,
+        })
+        .collect()
+}
+
 /// Draws a run directory's figures and index.html.
 fn figures(
     dir: &Path,
@@ -309,16 +322,7 @@ fn figures(
         Some(l) => Some(skibot_report::Log::read(&l.join("log.csv"))?),
         None => None,
     };
-    let gates: Vec<skibot_report::Mark> = s
-        .course
-        .gates
-        .iter()
-        .map(|g| skibot_report::Mark {
-            x: g.x_m,
-            y: g.y_m,
-            blue: g.color == skibot_world::GateColor::Blue,
-        })
-        .collect();
+    let gates = gate_marks(s);
     // the quickest line, when the run wrote it
     let optimal: Option<skibot_sim::optimal::OptimalLine> =
         std::fs::read_to_string(dir.join("optimal.json"))
@@ -370,16 +374,7 @@ fn optimal(
     let json = serde_json::to_string_pretty(&line)?;
     std::fs::write(out.join("optimal.json"), format!("{json}\n"))
         .with_context(|| format!("writing {}/optimal.json", out.display()))?;
-    let gates: Vec<skibot_report::Mark> = s
-        .course
-        .gates
-        .iter()
-        .map(|g| skibot_report::Mark {
-            x: g.x_m,
-            y: g.y_m,
-            blue: g.color == skibot_world::GateColor::Blue,
-        })
-        .collect();
+    let gates = gate_marks(&s);
     let x: Vec<f64> = line.line.iter().map(|p| p.x).collect();
     let y: Vec<f64> = line.line.iter().map(|p| p.y).collect();
     skibot_report::write_line_figure(
