@@ -348,6 +348,23 @@ fn figures(
     Ok(())
 }
 
+/// The scenario loaded (file or preset, with the overrides and the seed), resolved and
+/// validated, with its directory, its name and the terrain validation built.
+fn prepared(
+    scenario: Option<&Path>,
+    preset_name: Option<&str>,
+    sets: &[String],
+    seed: Option<u64>,
+) -> std::result::Result<(Scenario, PathBuf, String, skibot_world::Terrain), Invalid> {
+    let (mut s, dir, name) = scenario_for(scenario, preset_name, sets)?;
+    if let Some(seed) = seed {
+        s.seed = seed;
+    }
+    s.resolve();
+    let terrain = s.validate(&dir, &name).map_err(|e| report(&e))?;
+    Ok((s, dir, name, terrain))
+}
+
 /// `skibot optimal`: the quickest line through the gates, as optimal.json and a figure.
 fn optimal(
     scenario: Option<&Path>,
@@ -356,17 +373,9 @@ fn optimal(
     out: &Path,
     seed: Option<u64>,
 ) -> Result<std::result::Result<(), Invalid>> {
-    let (mut s, dir, name) = match scenario_for(scenario, preset_name, sets) {
+    let (s, _, _, terrain) = match prepared(scenario, preset_name, sets, seed) {
         Ok(v) => v,
         Err(e) => return Ok(Err(e)),
-    };
-    if let Some(seed) = seed {
-        s.seed = seed;
-    }
-    s.resolve();
-    let terrain = match s.validate(&dir, &name) {
-        Ok(t) => t,
-        Err(e) => return Ok(Err(report(&e))),
     };
     let line = skibot_sim::optimal::optimal_line(&s, &terrain)
         .map_err(|e| anyhow::anyhow!("no optimal line: {e}"))?;
@@ -405,17 +414,9 @@ fn run(
     no_figures: bool,
     compare_torso: bool,
 ) -> Result<std::result::Result<(), Invalid>> {
-    let (mut s, dir, name) = match scenario_for(scenario, preset_name, sets) {
+    let (s, dir, name, terrain) = match prepared(scenario, preset_name, sets, seed) {
         Ok(v) => v,
         Err(e) => return Ok(Err(e)),
-    };
-    if let Some(seed) = seed {
-        s.seed = seed;
-    }
-    s.resolve();
-    let terrain = match s.validate(&dir, &name) {
-        Ok(t) => t,
-        Err(e) => return Ok(Err(report(&e))),
     };
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(out.join("scenario.toml"), s.to_toml())
