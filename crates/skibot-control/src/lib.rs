@@ -55,11 +55,14 @@ pub struct ControlParams {
     pub rate_filter_hz: f64,
     /// Stability index below which the torso stabilises the robot, eq. (16) (paper: 0.75).
     pub stability_threshold: f64,
-    /// The inclination margins keep the static ZMP within this fraction of `b_sr` (0.35). The
-    /// paper's threshold `Phi = 0.75` corresponds to 0.5; a margin at exactly 0.5 leaves no room
-    /// for the dynamic excursions of turning and of the terrain, so the default keeps 0.15 b_sr
-    /// in reserve.
+    /// The inclination margins keep the static ZMP, corrected by the measured ZMP's slow part,
+    /// within this fraction of `b_sr` (paper: 0.5, `Phi = 0.75`). A run that skis at the margins
+    /// all the time wants a reserve for the dynamics (the `carving` preset keeps 0.35).
     pub margin_zmp_fraction: f64,
+    /// Cut-off of the filter through which the margins take the slow part of the force sensors'
+    /// correction of the model ZMP (the measured ZMP in the loop), Hz (0.5; 0 leaves the margins
+    /// on the model alone).
+    pub margin_bias_hz: f64,
     /// Largest rate of change of the commanded inclination acceleration, rad/s^3 (300): a smooth
     /// acceleration the motion controllers can follow, so that the ZMP the model predicts is the
     /// one the robot makes.
@@ -141,7 +144,8 @@ impl Default for ControlParams {
             speed_filter_hz: 0.5,
             rate_filter_hz: 40.0,
             stability_threshold: 0.75,
-            margin_zmp_fraction: 0.35,
+            margin_zmp_fraction: 0.5,
+            margin_bias_hz: 0.5,
             max_inclination_jerk: 300.0,
             accel_zmp_fraction: 0.6,
             margin_update_hz: 25.0,
@@ -188,6 +192,7 @@ impl ControlParams {
         );
         c.within(&f("accel_zmp_fraction"), self.accel_zmp_fraction, 0.05, 1.0);
         c.positive(&f("margin_update_hz"), self.margin_update_hz);
+        c.non_negative(&f("margin_bias_hz"), self.margin_bias_hz);
         c.within(
             &f("torso_static_range_deg"),
             self.torso_static_range_deg,
@@ -231,6 +236,7 @@ impl ControlParams {
             ("rate_filter_hz", self.rate_filter_hz),
             ("margin_update_hz", self.margin_update_hz),
             ("zmp_observer_hz", self.zmp_observer_hz),
+            ("margin_bias_hz", self.margin_bias_hz),
             ("force_filter_hz", self.force_filter_hz),
         ] {
             if v.is_finite() && v > control_hz {
@@ -296,6 +302,8 @@ pub struct LowLevelController {
     theta_accel: f64,
     margin: [f64; 2],
     zmp_bias: f64,
+    margin_bias: f64,
+    a_margin_bias: f64,
     last_model_dev: f64,
     theta_ref: f64,
     a_force: f64,
@@ -360,6 +368,12 @@ impl LowLevelController {
             theta_accel: 0.0,
             margin: [-reach, reach],
             zmp_bias: 0.0,
+            margin_bias: 0.0,
+            a_margin_bias: if p.margin_bias_hz > 0.0 {
+                lowpass_alpha(p.margin_bias_hz, dt)
+            } else {
+                0.0
+            },
             last_model_dev: 0.0,
             theta_ref: 0.0,
             a_force: lowpass_alpha(p.force_filter_hz, dt),
@@ -412,7 +426,9 @@ impl LowLevelController {
         };
         let (_, dev) =
             zmp::static_balance(&self.model.body, &self.model.legs, theta, lc, field, torso);
-        dev / zmp::stable_region_half_width(self.model.legs.ski_distance, theta)
+        // with the measured ZMP in the loop: the slow part of the force sensors' correction
+        (dev + self.margin_bias)
+            / zmp::stable_region_half_width(self.model.legs.ski_distance, theta)
     }
 
     /// [`LowLevelController::inclination_margins`] at speed `speed` on a ground inclination `psi`
@@ -576,6 +592,7 @@ impl LowLevelController {
             let err = ratio * b_meas - self.last_model_dev;
             self.zmp_bias += self.a_obs * (err - self.zmp_bias);
         }
+        self.margin_bias += self.a_margin_bias * (self.zmp_bias - self.margin_bias);
         let mut flags = 0u8;
         // desired inclination from the desired radius
         let lc_des = cmd.stance_height;
@@ -883,10 +900,12 @@ mod tests {
 
     #[test]
     fn faster_skiing_allows_deeper_edging() {
-        // (with the torso locked: a free torso makes most of the legs' reach feasible)
+        // (with the torso locked and margins of 0.35 b_sr: a free torso, or the paper's 0.5,
+        // makes the legs' whole reach feasible)
         let mut c = controller(ControlParams {
             torso_locked: true,
             margins_count_on_torso: false,
+            margin_zmp_fraction: 0.35,
             ..Default::default()
         });
         let reach = c.model.max_inclination(0.3);

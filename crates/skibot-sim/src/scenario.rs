@@ -145,6 +145,8 @@ impl Scenario {
     pub fn paper() -> Self {
         let mut s = Self::carving();
         s.name = "paper".into();
+        // the paper's margins: the static ZMP within 0.5 b_sr (Phi >= 0.75)
+        s.control.margin_zmp_fraction = ControlParams::default().margin_zmp_fraction;
         s.upper = Upper::Navigation;
         s.course.gates = alternating_gates(4, 15.0, 15.0, 1.5);
         s.course.finish_x_m = 75.0;
@@ -152,8 +154,12 @@ impl Scenario {
     }
 
     /// Issue 2's carving scenario: no gates, alternating turns commanded at the ski's smallest
-    /// radius by the radius programme.
+    /// radius by the radius programme. It runs at the inclination margins all the time, so they
+    /// keep the static ZMP within 0.35 b_sr (0.15 b_sr in reserve for the dynamics of turning and
+    /// of the terrain, without which the torso-locked comparison falls).
     pub fn carving() -> Self {
+        let mut control = ControlParams::default();
+        control.margin_zmp_fraction = 0.35;
         Self {
             name: "carving".into(),
             seed: 1,
@@ -166,7 +172,7 @@ impl Scenario {
             terrain: TerrainParams::default(),
             course: CourseParams::default(),
             sensors: SensorParams::default(),
-            control: ControlParams::default(),
+            control,
             upper: Upper::Programme,
             programme: Programme::default(),
             navigation: NavParams::default(),
