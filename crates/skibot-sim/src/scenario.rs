@@ -158,8 +158,10 @@ impl Scenario {
     /// keep the static ZMP within 0.35 b_sr (0.15 b_sr in reserve for the dynamics of turning and
     /// of the terrain, without which the torso-locked comparison falls).
     pub fn carving() -> Self {
-        let mut control = ControlParams::default();
-        control.margin_zmp_fraction = 0.35;
+        let control = ControlParams {
+            margin_zmp_fraction: 0.35,
+            ..Default::default()
+        };
         Self {
             name: "carving".into(),
             seed: 1,
