@@ -84,6 +84,11 @@ pub struct NavParams {
     pub lookahead_s: f64,
     /// `planned`: and over at least this distance, m (3).
     pub lookahead_min_m: f64,
+    /// `planned`: where the line along the chord would need tighter turns than the robot makes,
+    /// headings at the passing point are tried this far apart, deg (3) ...
+    pub heading_search_step_deg: f64,
+    /// ... this many either side of the chord (8).
+    pub heading_search_steps: usize,
 }
 
 impl Default for NavParams {
@@ -107,6 +112,8 @@ impl Default for NavParams {
             preview_s: 0.6,
             lookahead_s: 1.0,
             lookahead_min_m: 3.0,
+            heading_search_step_deg: 3.0,
+            heading_search_steps: 8,
         }
     }
 }
@@ -160,6 +167,19 @@ impl NavParams {
             0.0,
             10.0,
         );
+        c.within(
+            &format!("{prefix}.heading_search_step_deg"),
+            self.heading_search_step_deg,
+            0.1,
+            30.0,
+        );
+        if self.heading_search_steps > 30 {
+            c.fail(
+                &format!("{prefix}.heading_search_steps"),
+                self.heading_search_steps,
+                "must be at most 30",
+            );
+        }
         c.within(
             &format!("{prefix}.lookahead_min_m"),
             self.lookahead_min_m,
@@ -526,8 +546,37 @@ impl Navigator {
                     Some(ni) => self.passing_point(ni),
                     None => [2.0 * b[0] - prev[0], prev[1]],
                 };
-                // each passing point is passed along the chord of its neighbours
-                let hb = (nxt[1] - prev[1]).atan2(nxt[0] - prev[0]);
+                // each passing point is passed along the chord of its neighbours, or, where
+                // the arcs would then be tighter than the robot turns, along the heading nearest
+                // to it that keeps them within its turns (the least tight if none does)
+                let chord = (nxt[1] - prev[1]).atan2(nxt[0] - prev[0]);
+                let kmax = self
+                    .max_curvature(up, 1.0)
+                    .min(self.max_curvature(up, -1.0));
+                let tightest = |h: f64| {
+                    let a = Biarc::new(prev, self.prev_heading, b, h);
+                    let c = Biarc::new(b, h, nxt, h);
+                    a.k1.abs().max(a.k2.abs()).max(c.k1.abs()).max(c.k2.abs())
+                };
+                let step = self.p.heading_search_step_deg.to_radians();
+                let mut hb = chord;
+                let mut best = tightest(chord);
+                if best > kmax {
+                    for i in 1..=self.p.heading_search_steps {
+                        let mut found = false;
+                        for sgn in [1.0, -1.0] {
+                            let h = chord + sgn * i as f64 * step;
+                            let k = tightest(h);
+                            if k < best {
+                                (hb, best) = (h, k);
+                            }
+                            found |= k <= kmax;
+                        }
+                        if found {
+                            break;
+                        }
+                    }
+                }
                 self.line.biarc(prev, self.prev_heading, b, hb);
                 // (the gate after next unknown, the next is passed as this one is)
                 self.line.biarc(b, hb, nxt, hb);
