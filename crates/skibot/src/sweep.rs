@@ -35,6 +35,9 @@ struct SweepSummary {
     max_zmp_deviation_ratio_mean: f64,
     time_beyond_half_fraction_mean: f64,
     min_clearance_m: Option<f64>,
+    max_zmp_deviation_ratio_max: f64,
+    time_vs_optimal_mean: Option<f64>,
+    time_vs_optimal_max: Option<f64>,
     invalid: u64,
 }
 
@@ -127,9 +130,13 @@ pub(crate) fn sweep(
         max_zmp_deviation_ratio_mean: 0.0,
         time_beyond_half_fraction_mean: 0.0,
         min_clearance_m: None,
+        max_zmp_deviation_ratio_max: 0.0,
+        time_vs_optimal_mean: None,
+        time_vs_optimal_max: None,
         invalid: 0,
     };
     let (mut feasible_ok, mut valid) = (0u64, 0u64);
+    let mut vs_optimal = (0.0, 0u64);
     for r in &rows {
         match &r.summary {
             Some(s) => {
@@ -155,6 +162,13 @@ pub(crate) fn sweep(
                     .model_max_zmp_deviation_ratio_max
                     .max(s.model_max_zmp_deviation_ratio);
                 n.max_zmp_deviation_ratio_mean += s.max_zmp_deviation_ratio;
+                n.max_zmp_deviation_ratio_max =
+                    n.max_zmp_deviation_ratio_max.max(s.max_zmp_deviation_ratio);
+                if let Some(r) = s.time_vs_optimal {
+                    vs_optimal.0 += r;
+                    vs_optimal.1 += 1;
+                    n.time_vs_optimal_max = Some(n.time_vs_optimal_max.map_or(r, |m| m.max(r)));
+                }
                 n.time_beyond_half_fraction_mean += s.time_beyond_half_fraction;
                 if clearance.is_finite() {
                     n.min_clearance_m = Some(
@@ -208,6 +222,7 @@ pub(crate) fn sweep(
     n.max_speed_mps_mean /= v;
     n.max_zmp_deviation_ratio_mean /= v;
     n.time_beyond_half_fraction_mean /= v;
+    n.time_vs_optimal_mean = (vs_optimal.1 > 0).then(|| vs_optimal.0 / vs_optimal.1 as f64);
     let json = serde_json::to_string_pretty(&n)?;
     std::fs::write(out.join("sweep.json"), format!("{json}\n"))?;
     println!("{json}");
