@@ -114,6 +114,16 @@ pub struct ControlParams {
     pub torso_stabilizing_accel: f64,
     /// Largest torso acceleration commanded, rad/s^2 (60).
     pub torso_accel_limit: f64,
+    /// Leveling: the fraction of the snow's quick tilt rate under the skis that the legs take up
+    /// (1; 0: the robot rolls with the snow).
+    pub level_gain: f64,
+    /// Leveling: tilts slower than this cut-off are followed, Hz (0.5).
+    pub level_cutoff_hz: f64,
+    /// Leveling acts only while each ski's measured force is above this fraction of the
+    /// robot's weight (0.15).
+    pub level_min_load: f64,
+    /// Leveling: largest inclination rate it adds, rad/s (0.5).
+    pub level_rate_limit: f64,
     /// Cut-off of the low-pass filter on the force sensors (after a median of three), Hz (30).
     pub force_filter_hz: f64,
     /// Compliance gain `K_c`, leg extension rate per newton of force error, m/(s N) (1e-3).
@@ -166,6 +176,10 @@ impl Default for ControlParams {
             torso_recover_fraction: 0.5,
             torso_stabilizing_accel: 15.0,
             torso_accel_limit: 60.0,
+            level_gain: 1.0,
+            level_cutoff_hz: 0.5,
+            level_min_load: 0.15,
+            level_rate_limit: 0.5,
             force_filter_hz: 30.0,
             compliance_gain: 1e-3,
             compliance_deadzone_n: 15.0,
@@ -221,6 +235,10 @@ impl ControlParams {
         c.within(&f("stabilizing_gain"), self.stabilizing_gain, 0.0, 10.0);
         c.within(&f("torso_zmp_fraction"), self.torso_zmp_fraction, 0.05, 1.0);
         c.positive(&f("force_filter_hz"), self.force_filter_hz);
+        c.within(&f("level_gain"), self.level_gain, 0.0, 1.0);
+        c.positive(&f("level_cutoff_hz"), self.level_cutoff_hz);
+        c.within(&f("level_min_load"), self.level_min_load, 0.0, 0.5);
+        c.non_negative(&f("level_rate_limit"), self.level_rate_limit);
         c.non_negative(&f("compliance_gain"), self.compliance_gain);
         c.non_negative(&f("compliance_deadzone_n"), self.compliance_deadzone_n);
         c.non_negative(&f("compliance_rate_limit"), self.compliance_rate_limit);
@@ -238,6 +256,7 @@ impl ControlParams {
             ("zmp_observer_hz", self.zmp_observer_hz),
             ("margin_bias_hz", self.margin_bias_hz),
             ("force_filter_hz", self.force_filter_hz),
+            ("level_cutoff_hz", self.level_cutoff_hz),
         ] {
             if v.is_finite() && v > control_hz {
                 c.fail(
@@ -295,6 +314,9 @@ pub struct LowLevelController {
     q3_rate: f64,
     psi: f64,
     roll: f64,
+    a_level: f64,
+    snow_tilt_lp: f64,
+    snow_tilt_rate_hp: f64,
     speed: f64,
     theta_rate_cmd: f64,
     q3_rate_cmd: f64,
@@ -361,6 +383,9 @@ impl LowLevelController {
             q3_rate: 0.0,
             psi: 0.0,
             roll: 0.0,
+            a_level: lowpass_alpha(p.level_cutoff_hz.max(1e-6), dt),
+            snow_tilt_lp: 0.0,
+            snow_tilt_rate_hp: 0.0,
             speed: 0.0,
             theta_rate_cmd: 0.0,
             q3_rate_cmd: 0.0,
@@ -549,6 +574,10 @@ impl LowLevelController {
             self.lc_rate += ar * ((lc - self.lc) / dt - self.lc_rate);
             self.q3_rate += ar * ((q3 - self.q3) / dt - self.q3_rate);
             self.roll += s.gyro_rate * dt;
+            // the snow's tilt rate under the skis, high-passed
+            let tilt_rate = s.gyro_rate - self.theta_rate;
+            self.snow_tilt_lp += self.a_level * (tilt_rate - self.snow_tilt_lp);
+            self.snow_tilt_rate_hp = tilt_rate - self.snow_tilt_lp;
             self.roll += self.a_tilt * (roll_ref - self.roll);
             self.psi += self.a_psi * ((self.roll - theta) - self.psi);
         } else {
@@ -777,7 +806,18 @@ impl LowLevelController {
         // 6. leg rates (eqs. 7-8) -> knee rates -> motor speeds
         // the motion controllers follow a velocity with a small lag: lead the planned rate by
         // the planned acceleration times that lag, so the robot makes the planned acceleration
-        let theta_rate_out = self.theta_rate_cmd + p.servo_lead_s * thdd;
+        // leveling: the legs take up the snow's quick tilts under the skis (the gyro's roll rate
+        // less the legs' own inclination rate, high-passed), so that the robot does not roll
+        // with every bump
+        // (only while both skis carry load: on one ski the encoders' inclination is not the
+        // pelvis's against the snow, and the difference is the robot tipping, not the snow)
+        let both_loaded = force[0].min(force[1]) > p.level_min_load * weight;
+        let level = if both_loaded {
+            (p.level_gain * self.snow_tilt_rate_hp).clamp(-p.level_rate_limit, p.level_rate_limit)
+        } else {
+            0.0
+        };
+        let theta_rate_out = self.theta_rate_cmd + p.servo_lead_s * thdd - level;
         let mut e_rates = legs.extension_rates(e_l, e_r, theta_rate_out, lc_rate);
         // stay off the legs' end stops
         let (e_lo, e_hi) = (
