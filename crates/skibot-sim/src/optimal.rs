@@ -445,20 +445,22 @@ impl OptimalParams {
             0.1,
             45.0,
         );
-        if !(1..=100).contains(&self.lateral_steps) {
+        // (the search joins every pair of states at consecutive gates: these bounds keep a
+        // gate's search under about a second)
+        if !(1..=30).contains(&self.lateral_steps) {
             c.fail(
                 &format!("{prefix}.lateral_steps"),
                 self.lateral_steps,
-                "must be 1 to 100",
+                "must be 1 to 30",
             );
         }
-        if self.heading_steps > 100
+        if self.heading_steps > 20
             || self.heading_steps as f64 * self.heading_step_deg.max(0.0) >= 90.0
         {
             c.fail(
                 &format!("{prefix}.heading_steps"),
                 self.heading_steps,
-                "must be at most 100, with heading_steps * heading_step_deg below 90 degrees",
+                "must be at most 20, with heading_steps * heading_step_deg below 90 degrees",
             );
         }
     }
