@@ -1,4 +1,4 @@
-//! The low-level controller, 1 kHz (paper section 3, figs. 5-6; `MODEL.md` section 6).
+//! The low-level controller, 1 kHz (paper section 3, figs. 5-6; docs/model.md, The low-level controller).
 //!
 //! It reads [`SensorFrame`]s and [`LowerCommand`]s and writes [`MotorCommand`]s and
 //! [`LowerState`]s. This crate does not depend on the plant: what it knows of the robot is its

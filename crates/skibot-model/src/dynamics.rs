@@ -1,4 +1,4 @@
-//! Lateral-plane multibody dynamics of the robot (paper section 3.1, `MODEL.md` section 2).
+//! Lateral-plane multibody dynamics of the robot (paper section 3.1; docs/model.md, The robot).
 //!
 //! Six generalised coordinates, in this order ([`dof`]): pelvis `y`, `z` and roll `beta` (a
 //! floating base in the lateral plane, expressed in the snow frame S), left and right leg extension
@@ -205,7 +205,7 @@ pub struct BodyAccelerations {
 }
 
 impl MultibodyModel {
-    /// Builds the robot of `MODEL.md` section 2 from its parameters.
+    /// Builds the robot (docs/model.md, The robot) from its parameters.
     ///
     /// The pelvis body carries the pelvis and the thigh halves of both legs (at a quarter of the
     /// nominal extension below the hips); each ski body carries the ski, foot and the shank half of

@@ -76,7 +76,7 @@ impl Checker {
     }
 }
 
-/// The robot's mechanical parameters (paper section 2, `MODEL.md` section 2).
+/// The robot's mechanical parameters (paper section 2; docs/model.md, The robot).
 ///
 /// Body layout in the lateral plane: a pelvis bar carrying the torso joint at its centre and the
 /// two legs at `+-d/2`; each leg is two parallelograms of segment length `l`, so the foot sits at

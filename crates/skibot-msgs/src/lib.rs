@@ -1,7 +1,7 @@
 //! Messages between the robot's parts (paper fig. 3). Plain `Copy` data, no allocation, so one
 //! record of every tick's messages can be preallocated, logged and later sent over UDP unchanged.
 //!
-//! - [`SensorFrame`]: hardware -> low-level controller, every 1 ms tick (`MODEL.md` section 5).
+//! - [`SensorFrame`]: hardware -> low-level controller, every 1 ms tick (docs/model.md, Sensors).
 //! - [`MotorCommand`]: low-level controller -> motion controllers.
 //! - [`LowerCommand`]: upper level (navigation, or a radius programme) -> lower level: commands down.
 //! - [`LowerState`]: lower level -> upper level: state up.

@@ -1,4 +1,4 @@
-//! Navigation, the upper level (paper section 4, figs. 7-9; `MODEL.md` section 7).
+//! Navigation, the upper level (paper section 4, figs. 7-9; docs/model.md, Navigation).
 //!
 //! Reads only what the robot has: the lower level's [`LowerState`], the GPS speed and
 //! perception's [`GateObservation`]s. Per 30 Hz step it

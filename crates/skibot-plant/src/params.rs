@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 use skibot_model::Checker;
 
-/// Ski-snow interaction (scenario section `[snow]`, `MODEL.md` section 3).
+/// Ski-snow interaction (scenario section `[snow]`, docs/model.md, Ski and snow).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SnowParams {
@@ -43,7 +43,7 @@ impl SnowParams {
     }
 }
 
-/// Ski contacts (scenario section `[contact]`, `MODEL.md` section 4).
+/// Ski contacts (scenario section `[contact]`, docs/model.md, Ski and snow).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ContactParams {

@@ -1,4 +1,4 @@
-//! The robot's sensors (`MODEL.md` section 5): encoders, gyroscope and inclination unit, the two
+//! The robot's sensors (docs/model.md, Sensors): encoders, gyroscope and inclination unit, the two
 //! force sensors and GPS speed, each with its own seeded noise stream, so that adding a sensor
 //! does not change another's noise.
 

@@ -1,4 +1,4 @@
-//! The simulation: one simulated clock and a static schedule (`MODEL.md` section 10).
+//! The simulation: one simulated clock and a static schedule (docs/model.md, Schedule and rates).
 //!
 //! Every control tick (1 kHz by default): the sensors are sampled from the plant; at the
 //! navigation rate (30 Hz) the upper level (here the radius [`programme`]) issues a

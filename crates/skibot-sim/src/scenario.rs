@@ -25,7 +25,7 @@ pub enum Upper {
     Navigation,
 }
 
-/// Rates of the static schedule (scenario section `[rates]`, `MODEL.md` section 10).
+/// Rates of the static schedule (scenario section `[rates]`, docs/model.md, Schedule and rates).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Rates {
@@ -140,8 +140,8 @@ impl Default for Scenario {
 impl Scenario {
     /// The paper's experiment (section 6): a 7 degree slope with irregularities, 2 m/s start, and
     /// four alternating gates 1.5 m either side of the fall line, skied by navigation. The paper
-    /// does not give the spacing; `MODEL.md` suggests about 12 m, which the robot cannot turn at
-    /// its speeds with the margins in force, so the gates stand 15 m apart.
+    /// does not give the spacing; 12 m is at the edge of what the robot turns at its speeds (the
+    /// feasibility test calls it infeasible by 3 cm), so the gates stand 15 m apart.
     pub fn paper() -> Self {
         let mut s = Self::carving();
         s.name = "paper".into();

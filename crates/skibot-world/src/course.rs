@@ -1,4 +1,4 @@
-//! The course: start, finish and race gates (`MODEL.md` section 9).
+//! The course: start, finish and race gates (docs/model.md, Courses).
 
 use serde::{Deserialize, Serialize};
 use skibot_model::Checker;

@@ -1,5 +1,5 @@
 //! The ski slope's surface: a smooth base (a plane of the given inclination, or an imported
-//! elevation grid) plus seeded irregularities (`MODEL.md` section 1: `H = base + bumps`).
+//! elevation grid) plus seeded irregularities (docs/model.md, Ski and snow: `H = base + bumps`).
 
 use std::path::Path;
 
