@@ -239,12 +239,6 @@ pub struct NavDetail {
     pub heading_rate: f64,
 }
 
-/// The curvature of the first arc of the biarc from `p0` heading `h0` to `p1` heading `h1`
-/// (the equal-tangent-length biarc: two circular arcs meeting tangentially), 1/m, positive left.
-pub fn biarc_first_curvature(p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) -> f64 {
-    biarc_first(p0, h0, p1, h1).0
-}
-
 /// The first arc's curvature and the junction of the equal-tangent-length biarc.
 fn biarc_first(p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) -> (f64, [f64; 2]) {
     let t0 = [h0.cos(), h0.sin()];
@@ -352,7 +346,9 @@ impl Default for Polyline {
 }
 
 impl Polyline {
-    const CAPACITY: usize = 1024;
+    /// Points the line holds: 1 km at [`Polyline::STEP`] (a line from the last gate through
+    /// the next two; beyond it the line ends and is followed along its last heading).
+    const CAPACITY: usize = 4096;
     const STEP: f64 = 0.25;
 
     fn clear(&mut self) {
@@ -384,6 +380,9 @@ impl Polyline {
                     p[1] - ((h + k * s).cos() - h.cos()) / k,
                 ]
             };
+            if self.n == Self::CAPACITY {
+                break;
+            }
             self.push(q);
             if i < steps {
                 self.kap[self.n - 1] = k;
@@ -916,7 +915,11 @@ impl Navigator {
 
 #[cfg(test)]
 mod biarc_tests {
-    use super::biarc_first_curvature;
+    use super::Biarc;
+
+    fn biarc_first_curvature(p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) -> f64 {
+        Biarc::new(p0, h0, p1, h1).k1
+    }
 
     #[test]
     fn a_biarc_between_parallel_apexes_is_two_opposite_arcs() {

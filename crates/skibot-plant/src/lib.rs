@@ -428,10 +428,14 @@ impl PlantModel {
         // m (g b_z + kappa v^2), is bounded by lateral_friction times the summed normal force;
         // beyond it the skis skid and the turn opens
         let m = body.total_mass;
-        let kappa = if v2 > 1e-6 {
+        let kappa = if v2 > 0.01 {
             let cap = cp.lateral_friction * fn_sum / m;
             let gb = gmag * fr.b[2];
-            carve.clamp((-cap - gb) / v2, ((cap - gb) / v2).max((-cap - gb) / v2))
+            let k = carve.clamp((-cap - gb) / v2, ((cap - gb) / v2).max((-cap - gb) / v2));
+            // (sliding sideways at a crawl turns the direction of travel fast, but never
+            // tighter than a ski's length)
+            let tightest = carve.abs().max(1.0 / self.robot.ski.length);
+            k.clamp(-tightest, tightest)
         } else {
             carve
         };
@@ -730,17 +734,19 @@ impl Plant {
                 }
             }
             EdgeGrip::Common => {
-                // the hold is on the skis' common motion: the anchors keep the feet's spacing
+                // the hold is on the skis' common motion: the anchors keep the feet's spacing;
+                // each ski on the snow holds with its own stiffness
                 let fn_sum = truth.normal[0] + truth.normal[1];
+                let holding = truth.normal.iter().filter(|f| **f > 0.0).count() as f64;
                 let mid = 0.5 * (x[0] + x[1]);
                 let mut a = 0.5 * (self.state.anchor[0] + self.state.anchor[1]);
                 if fn_sum <= 0.0 {
                     a = mid;
                 } else {
                     let bound = cp.lateral_friction * fn_sum;
-                    let spring = -2.0 * k_lat * (mid - a);
+                    let spring = -holding * k_lat * (mid - a);
                     if spring.abs() > bound {
-                        a = mid + spring.signum() * bound / (2.0 * k_lat);
+                        a = mid + spring.signum() * bound / (holding * k_lat);
                     }
                 }
                 self.state.anchor = [a + x[0] - mid, a + x[1] - mid];

@@ -20,7 +20,7 @@
 use serde::Serialize;
 use skibot_control::LowLevelController;
 use skibot_model::RobotModel;
-use skibot_world::{Gate, GateColor, Terrain};
+use skibot_world::{Gate, Terrain};
 
 use crate::Scenario;
 
@@ -105,14 +105,6 @@ fn lateral_reach(dx: f64, r: f64, lt: f64) -> f64 {
     y(0.5 * (lo + hi))
 }
 
-/// Which way the line passes a gate: +1 at larger `y` than the fence.
-fn side(color: GateColor, flip: bool) -> f64 {
-    match (color, flip) {
-        (GateColor::Blue, false) | (GateColor::Red, true) => -1.0,
-        _ => 1.0,
-    }
-}
-
 /// Assesses the scenario's course on its terrain (`None` without gates).
 pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
     let gates: &[Gate] = &s.course.gates;
@@ -128,14 +120,18 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
     let lc = nav.stance_height_m;
     let reach = model.max_inclination(lc);
     let max_edge = nav.max_edging_deg.to_radians().min(reach);
-    let pass = 0.5 * s.course.gate_width_m + nav.line_clearance_m;
+    // where navigation's line passes, by the fence it believes in
+    let pass = 0.5 * nav.fence_width_m + nav.line_clearance_m;
     let c = &s.course;
     let mut prev = [c.start_x_m, c.start_y_m];
     let mut v = c.start_speed_mps;
     let mut pairs = Vec::with_capacity(gates.len());
     let mut reason = String::new();
     for (i, gate) in gates.iter().enumerate() {
-        let p = [gate.x_m, gate.y_m + side(gate.color, c.flip_sides) * pass];
+        let p = [
+            gate.x_m,
+            gate.y_m + gate.color.passing_side(c.flip_sides) * pass,
+        ];
         let (dx, dy) = (p[0] - prev[0], (p[1] - prev[1]).abs());
         // the slope along the pair (the base surface's fall between the two points)
         let h0 = terrain.base_height(prev[0], prev[1]);
@@ -144,11 +140,12 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
         let slope = ((h0 - h1) / chord).clamp(-1.0, 1.0).asin();
         let v_end = speed_after(v, chord, slope, s.snow.friction, k_drag, g);
         let v_turn = v.max(v_end);
-        // the robot's tightest turn at that speed, each way
-        let mut best = (f64::INFINITY, TurnLimit::Edging, 0.0);
+        // the robot's tightest turn at that speed, each way; the worse of the two, since a
+        // slalom turns both ways
+        let mut best: Option<(f64, TurnLimit, f64)> = None;
+        // the band of inclinations reachable from upright at that speed
+        let m = controller.margins_at(v_turn, 0.0, lc, 0.0);
         for dir in [1.0f64, -1.0] {
-            // the band of inclinations reachable from upright at that speed
-            let m = controller.margins_at(v_turn, 0.0, lc, 0.0);
             let deepest = if dir > 0.0 { m[1] } else { -m[0] };
             let (edge, limit) = if deepest < max_edge {
                 (deepest.max(0.0), TurnLimit::Margins)
@@ -167,12 +164,11 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
             } else {
                 (r_carve, limit)
             };
-            // the worse of the two directions: a slalom turns both ways
-            if r > best.0 || best.0.is_infinite() {
-                best = (r, limit, edge);
+            if best.is_none_or(|b| r > b.0) {
+                best = Some((r, limit, edge));
             }
         }
-        let (r_robot, limit, edge) = best;
+        let (r_robot, limit, edge) = best.unwrap_or((f64::INFINITY, TurnLimit::Margins, 0.0));
         // the edge change between the arcs, from one edge to the other at the slew rate: a
         // change symmetric about the inflection costs about nothing across the slope when it is
         // begun in time; the robot's lag is counted as running straight for half of it

@@ -19,7 +19,7 @@ use serde::Serialize;
 use skibot_control::LowLevelController;
 use skibot_model::RobotModel;
 use skibot_nav::Biarc;
-use skibot_world::{GateColor, Terrain};
+use skibot_world::Terrain;
 
 use crate::Scenario;
 
@@ -160,8 +160,10 @@ impl Skier<'_> {
             let g_n = self.g / norm;
             let side = v2 * k;
             let a = g_t - self.mu * g_n.hypot(side) - self.drag * v2;
-            let v2_next = (v2 + 2.0 * a * ds).max(1e-4);
-            t += 2.0 * ds / (v2.sqrt() + v2_next.sqrt());
+            // the line is laid out in the horizontal plane; the skier runs along the surface
+            let ds_surface = ds * norm;
+            let v2_next = (v2 + 2.0 * a * ds_surface).max(1e-4);
+            t += 2.0 * ds_surface / (v2.sqrt() + v2_next.sqrt());
             v2 = v2_next;
             let mid = head + 0.5 * k * ds;
             pos = [pos[0] + ds * mid.cos(), pos[1] + ds * mid.sin()];
@@ -257,7 +259,11 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
         mu: s.snow.friction,
         drag: 0.5 * s.snow.air_density_kgm3 * s.snow.drag_area_m2 / model.body.total_mass,
         slew: s.control.inclination_slew_rate.max(1e-6),
-        max_edge: s.navigation.max_edging_deg.to_radians(),
+        max_edge: s
+            .navigation
+            .max_edging_deg
+            .to_radians()
+            .min(model.max_inclination(s.navigation.stance_height_m)),
     };
     let c = &s.course;
     let ny = o.lateral_steps.max(1);
@@ -278,10 +284,7 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
     };
     let point = |gi: usize, iy: usize| -> [f64; 2] {
         let g = &gates[gi];
-        let outward = match (g.color, c.flip_sides) {
-            (GateColor::Blue, false) | (GateColor::Red, true) => -1.0,
-            _ => 1.0,
-        };
+        let outward = g.color.passing_side(c.flip_sides);
         let off = 0.5 * c.gate_width_m + o.min_clearance_m + iy as f64 * o.lateral_step_m;
         [g.x_m, g.y_m + outward * off]
     };

@@ -323,10 +323,12 @@ fn the_generator_makes_feasible_and_infeasible_courses() {
 
 #[test]
 fn the_quickest_line_down_the_fall_line_is_the_straight_descent() {
-    // gates whose fences end 0.35 m either side of the fall line: the straight run down it
-    // passes them all, so the quickest line is that run (speed from the slope, friction, drag)
+    // a blue fence (passed on its right, at smaller y) and a red one (passed at larger y) whose
+    // ends stand 0.35 m either side of the fall line, with the line's closest crossing 0.35 m
+    // beyond them: that crossing is on the fall line, so the quickest line is the straight run
+    // down it (speed from the slope, friction, drag)
     let s = Scenario::from_toml(
-        "[course]\nfinish_x_m = 60.0\ngates = [{ x_m = 20.0, y_m = -0.65, color = \"blue\" }, { x_m = 40.0, y_m = 0.65, color = \"red\" }]\n[optimal]\nmin_clearance_m = 0.05\n",
+        "[course]\nfinish_x_m = 60.0\ngates = [{ x_m = 20.0, y_m = 0.65, color = \"blue\" }, { x_m = 40.0, y_m = -0.65, color = \"red\" }]\n[optimal]\nmin_clearance_m = 0.35\n",
         "straight",
     )
     .unwrap();
@@ -346,7 +348,8 @@ fn the_quickest_line_down_the_fall_line_is_the_straight_descent() {
         x += ds * a.cos();
     }
     println!("quickest line {:.3} s, straight descent {t:.3} s", o.time_s);
-    assert!((o.time_s - t).abs() < 0.01 * t, "{} vs {t}", o.time_s);
+    assert!(o.gates.iter().all(|g| g[1].abs() < 1e-9), "{:?}", o.gates);
+    assert!((o.time_s - t).abs() < 2e-3 * t, "{} vs {t}", o.time_s);
 }
 
 #[test]
@@ -362,7 +365,8 @@ fn navigation_is_no_quicker_than_the_quickest_line_and_a_finer_search_no_slower(
         sum.time_s / o
     );
     assert_eq!(sum.outcome, Outcome::Finished);
-    assert!(sum.time_s > 0.98 * o, "{} vs {o}", sum.time_s);
+    // the robot's own run is no quicker than the quickest line for it
+    assert!(sum.time_s > o, "{} vs {o}", sum.time_s);
     let fine = Scenario::from_toml(
         "[optimal]\nlateral_step_m = 0.1\nlateral_steps = 24\nheading_step_deg = 2.5\nheading_steps = 16\n",
         "fine",

@@ -16,6 +16,17 @@ pub enum GateColor {
     Red,
 }
 
+impl GateColor {
+    /// Which side of the fence the skier passes: +1 at larger `y` than the fence, -1 at smaller
+    /// (blue kept on the skier's left passes on the fence's right; `flip_sides` swaps them).
+    pub fn passing_side(self, flip_sides: bool) -> f64 {
+        match (self, flip_sides) {
+            (GateColor::Blue, false) | (GateColor::Red, true) => -1.0,
+            _ => 1.0,
+        }
+    }
+}
+
 /// One gate: a fence panel standing on the snow, facing uphill.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -468,12 +468,14 @@ fn run(
     let json = serde_json::to_string_pretty(&summary)?;
     std::fs::write(out.join("summary.json"), format!("{json}\n"))
         .with_context(|| format!("writing {}/summary.json", out.display()))?;
-    if let Some(o) = sim.optimal() {
-        std::fs::write(
-            out.join("optimal.json"),
-            serde_json::to_string_pretty(o)? + "\n",
-        )
-        .with_context(|| format!("writing {}/optimal.json", out.display()))?;
+    let optimal_path = out.join("optimal.json");
+    match sim.optimal() {
+        Some(o) => std::fs::write(&optimal_path, serde_json::to_string_pretty(o)? + "\n")
+            .with_context(|| format!("writing {}", optimal_path.display()))?,
+        // no line for this run: a previous run's in the same folder must not be drawn
+        None if optimal_path.exists() => std::fs::remove_file(&optimal_path)
+            .with_context(|| format!("removing {}", optimal_path.display()))?,
+        None => {}
     }
     if !no_log && !no_figures {
         let estimates: Vec<skibot_report::Mark> = sim
