@@ -176,7 +176,10 @@ enum VisionCommand {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
-    /// Print the fences found in PNG or JPEG images as JSON.
+    /// Print the fences found in PNG or JPEG images as JSON (the format read from the file's
+    /// content, not its name; an image that cannot be read gets an entry with its error, and
+    /// the exit code is 2 once all are done).
+    #[command(allow_negative_numbers = true)]
     Detect {
         /// Images.
         images: Vec<PathBuf>,
@@ -738,10 +741,24 @@ fn main() -> ExitCode {
                 }
                 let mut det = skibot_vision::Detector::new(&s.detector);
                 let mut all = Vec::new();
+                let mut unreadable = 0usize;
                 for path in &images {
-                    let img = match image::open(path) {
+                    // the decoder by the file's content, not its name
+                    let decoded = image::io::Reader::open(path)
+                        .and_then(|r| r.with_guessed_format())
+                        .map_err(|e| e.to_string())
+                        .and_then(|r| r.decode().map_err(|e| e.to_string()));
+                    let img = match decoded {
                         Ok(i) => i.to_rgb8(),
-                        Err(e) => return Ok(Err(Invalid(format!("{}: {e}", path.display())))),
+                        Err(e) => {
+                            unreadable += 1;
+                            eprintln!("{}: {e}", path.display());
+                            all.push(serde_json::json!({
+                                "image": path.display().to_string(),
+                                "error": e,
+                            }));
+                            continue;
+                        }
                     };
                     let (w, h) = (img.width() as usize, img.height() as usize);
                     let frame = skibot_vision::Image {
@@ -776,6 +793,12 @@ fn main() -> ExitCode {
                     }));
                 }
                 println!("{}", serde_json::to_string_pretty(&all)?);
+                if unreadable > 0 {
+                    return Ok(Err(Invalid(format!(
+                        "{unreadable} of {} images could not be read",
+                        images.len()
+                    ))));
+                }
                 Ok(Ok(()))
             })(),
         },

@@ -271,6 +271,30 @@ fn vision_renders_frames_and_detects_fences_in_them() {
     assert!(dets.iter().any(|d| d["color"] == "Blue"), "{v}");
     let o = skibot(&["vision", "detect", "/nonexistent.png"]);
     assert_eq!(o.status.code(), Some(2));
+    // an unreadable image among good ones: an error entry for it, detections for the others,
+    // exit code 2; a PNG named .jpg is decoded by its content; negative flag values are values
+    let junk = d.join("junk.png");
+    std::fs::write(&junk, b"not an image").unwrap();
+    let renamed = d.join("frame.jpg");
+    std::fs::copy(&first, &renamed).unwrap();
+    let o = skibot(&[
+        "vision",
+        "detect",
+        junk.to_str().unwrap(),
+        renamed.to_str().unwrap(),
+        "--roll-deg",
+        "-12",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let m: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(m[0]["error"].is_string(), "{m}");
+    assert_eq!(m[1]["camera"]["roll_deg"], -12.0);
+    assert!(m[1]["detections"].is_array());
     // the fence's size from a scenario: a fence twice as large is twice as far
     let big = d.join("big.toml");
     std::fs::write(&big, "[detector]\nfence = [1.2, 0.8]\n").unwrap();
