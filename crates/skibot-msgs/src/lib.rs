@@ -106,8 +106,10 @@ pub struct LowerState {
 pub enum FenceColor {
     /// Blue: kept on the skier's left.
     #[default]
+    #[serde(alias = "blue")]
     Blue,
     /// Red: kept on the skier's right.
+    #[serde(alias = "red")]
     Red,
 }
 

@@ -200,3 +200,315 @@ pub fn evaluate(
         visible_by_class: by_class.map(|k| k.map(|(v, _)| v)),
     }
 }
+
+/// An image set with its ground truth (`truth.json`; the layout of `docs/vision-set.md`), from any
+/// renderer or camera, for `skibot vision eval --images DIR`.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImageSet {
+    /// `skibot-vision-set/1`.
+    pub format: String,
+    /// What made the images.
+    pub renderer: String,
+    /// The frames.
+    pub frames: Vec<SetFrame>,
+}
+
+/// The layout's version.
+pub const SET_FORMAT: &str = "skibot-vision-set/1";
+
+/// One frame of an image set.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SetFrame {
+    /// The image file, relative to the set's directory.
+    pub image: String,
+    /// The light, as a label (scores are also given per label).
+    pub light: String,
+    /// The camera that took it.
+    pub camera: SetCamera,
+    /// Every fence in the scene near enough to matter.
+    pub fences: Vec<SetFence>,
+}
+
+/// The camera of a frame (its position and heading are implied: bearings and distances are
+/// from it).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SetCamera {
+    /// Image width, px.
+    pub width: usize,
+    /// Image height, px.
+    pub height: usize,
+    /// Horizontal field of view, deg.
+    pub fov_deg: f64,
+    /// Pitch of the optical axis below the horizontal, deg.
+    pub pitch_deg: f64,
+    /// Roll about the optical axis, deg, positive with the image's right side down.
+    pub roll_deg: f64,
+}
+
+/// A fence's ground truth in a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SetFence {
+    /// `blue` or `red`.
+    pub color: FenceColor,
+    /// Bearing of the fence's centre from the optical axis's horizontal direction, deg, positive
+    /// to the left.
+    pub bearing_deg: f64,
+    /// Horizontal distance from the camera to the fence's centre, m.
+    pub distance_m: f64,
+    /// The whole panel is inside the image.
+    pub in_view: bool,
+    /// Something stands between the camera and part of the panel.
+    pub occluded: bool,
+    /// The panel's centre in the image, px.
+    pub centre_px: [f64; 2],
+    /// The panel's corners in the image (bottom left, bottom right, top right, top left as
+    /// seen from the camera), px.
+    pub corners_px: [[f64; 2]; 4],
+}
+
+/// The detector's score on an image set.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct SetReport {
+    /// Frames scored.
+    pub frames: usize,
+    /// Fences fully in view, unoccluded, within 15 m.
+    pub visible_within_15m: usize,
+    /// Of those, found with the right colour within 3 degrees.
+    pub detected_within_15m: usize,
+    /// Detection rate within 15 m.
+    pub detection_rate: f64,
+    /// Detections matching no fence in view, per frame.
+    pub false_per_frame: f64,
+    /// Median and 95th percentile of the bearing error within 15 m, deg.
+    pub bearing_error_deg: [f64; 2],
+    /// Median relative distance error within 15 m, and its median signed value (positive: too
+    /// far).
+    pub distance_error_median: [f64; 2],
+    /// Detection rate of the fences fully in view, unoccluded, by distance band
+    /// `[0-5, 5-10, 10-15, 15-20]` m.
+    pub detection_rate_by_band: [f64; 4],
+    /// Detection rate within 15 m per light label: `(label, visible, rate)`.
+    pub detection_rate_by_light: Vec<(String, usize, f64)>,
+}
+
+/// Accumulates the score of an image set, frame by frame.
+#[derive(Debug, Clone, Default)]
+pub struct SetScorer {
+    frames: usize,
+    visible: usize,
+    found: usize,
+    false_count: usize,
+    bearing_err: Vec<f64>,
+    dist_err: Vec<f64>,
+    dist_signed: Vec<f64>,
+    band_seen: [(usize, usize); 4],
+    lights: Vec<(String, usize, usize)>,
+}
+
+impl SetScorer {
+    /// Scores one frame's detections against its ground truth.
+    pub fn add(&mut self, frame: &SetFrame, dets: &[Detection]) {
+        self.frames += 1;
+        let mut used = vec![false; dets.len()];
+        let li = match self.lights.iter().position(|l| l.0 == frame.light) {
+            Some(i) => i,
+            None => {
+                self.lights.push((frame.light.clone(), 0, 0));
+                self.lights.len() - 1
+            }
+        };
+        for f in frame.fences.iter().filter(|f| f.in_view && !f.occluded) {
+            let bearing = f.bearing_deg.to_radians();
+            let d = f.distance_m;
+            let m = dets
+                .iter()
+                .enumerate()
+                .filter(|(i, o)| {
+                    !used[*i]
+                        && o.color == f.color
+                        && (o.bearing - bearing).abs() < 3f64.to_radians()
+                })
+                .min_by(|a, b| {
+                    (a.1.bearing - bearing)
+                        .abs()
+                        .total_cmp(&(b.1.bearing - bearing).abs())
+                });
+            let band = if d >= 0.0 {
+                ((d / 5.0) as usize).min(4)
+            } else {
+                4
+            };
+            if band < 4 {
+                self.band_seen[band].0 += 1;
+            }
+            if d <= 15.0 {
+                self.visible += 1;
+                self.lights[li].1 += 1;
+            }
+            if let Some((i, o)) = m {
+                used[i] = true;
+                if band < 4 {
+                    self.band_seen[band].1 += 1;
+                }
+                if d <= 15.0 {
+                    self.found += 1;
+                    self.lights[li].2 += 1;
+                    self.bearing_err
+                        .push((o.bearing - bearing).abs().to_degrees());
+                    self.dist_err.push((o.distance - d).abs() / d);
+                    self.dist_signed.push((o.distance - d) / d);
+                }
+            }
+        }
+        // a detection of a fence that is in view but occluded or far is not false
+        for (i, o) in dets.iter().enumerate() {
+            if !used[i]
+                && !frame.fences.iter().any(|f| {
+                    f.color == o.color
+                        && (o.bearing - f.bearing_deg.to_radians()).abs() < 3f64.to_radians()
+                })
+            {
+                self.false_count += 1;
+            }
+        }
+    }
+
+    /// The score so far.
+    pub fn report(&self) -> SetReport {
+        let mut be = self.bearing_err.clone();
+        let mut be95 = self.bearing_err.clone();
+        SetReport {
+            frames: self.frames,
+            visible_within_15m: self.visible,
+            detected_within_15m: self.found,
+            detection_rate: self.found as f64 / self.visible.max(1) as f64,
+            false_per_frame: self.false_count as f64 / self.frames.max(1) as f64,
+            bearing_error_deg: [median(&mut be), quantile(&mut be95, 0.95)],
+            distance_error_median: [
+                median(&mut self.dist_err.clone()),
+                median(&mut self.dist_signed.clone()),
+            ],
+            detection_rate_by_band: self.band_seen.map(|(v, f)| f as f64 / v.max(1) as f64),
+            detection_rate_by_light: self
+                .lights
+                .iter()
+                .map(|(l, v, f)| (l.clone(), *v, *f as f64 / (*v).max(1) as f64))
+                .collect(),
+        }
+    }
+}
+
+/// Renders `frames` views with skibot's own renderer as an image set in the layout of
+/// [`ImageSet`] (poses and light drawn as in [`evaluate`]), handing each image to `save` with
+/// its file name.
+pub fn render_set(
+    cam_p: &CameraParams,
+    ground: Ground,
+    render_p: &RenderParams,
+    frames: usize,
+    seed: u64,
+    mut save: impl FnMut(&str, &Image) -> std::io::Result<()>,
+) -> std::io::Result<ImageSet> {
+    let fences: Vec<Fence> = (0..8)
+        .map(|i| Fence {
+            x: 15.0 + 15.0 * i as f64,
+            y: if i % 2 == 0 { -1.5 } else { 1.5 },
+            blue: i % 2 == 0,
+        })
+        .collect();
+    let scene = Scene::with_distractors(ground, fences.clone(), 140.0, render_p, seed);
+    let ground = &scene.ground;
+    let mut r = Rng(seed ^ 0x5E7);
+    let mut img = Image::new(cam_p.width, cam_p.height);
+    let mut renderer = Renderer::new();
+    let mut out = Vec::with_capacity(frames);
+    for k in 0..frames {
+        let x = 2.0 + 100.0 * r.uniform();
+        let y = -3.0 + 6.0 * r.uniform();
+        let pose = Pose {
+            position: [x, y, ground.height(x, y) + 0.75 + 0.2 * r.uniform()],
+            heading: 0.6 * (r.uniform() - 0.5),
+            pitch: (cam_p.pitch_deg + 4.0 * (r.uniform() - 0.5)).to_radians(),
+            roll: 0.8 * (r.uniform() - 0.5),
+        };
+        let light = Light {
+            sun_elevation_deg: 10.0 + 50.0 * r.uniform(),
+            sun_azimuth_deg: 360.0 * r.uniform(),
+            overcast: r.uniform(),
+            exposure: 0.6 + 0.8 * r.uniform(),
+            noise: 1.0 + 6.0 * r.uniform(),
+        };
+        let label = if light.overcast > 2.0 / 3.0 {
+            "overcast"
+        } else if light.sun_elevation_deg < 27.0 {
+            "low_sun"
+        } else {
+            "sun"
+        };
+        let cam = Camera::new(cam_p, pose);
+        renderer.render(&cam, &scene, &light, seed ^ k as u64, &mut img);
+        let name = format!("frame_{k:04}.png");
+        save(&name, &img)?;
+        let mut truth = Vec::new();
+        for f in &fences {
+            let z = ground.height(f.x, f.y);
+            let corners3 = [(-0.3, 0.0), (0.3, 0.0), (0.3, 0.42), (-0.3, 0.42)];
+            let px: Vec<Option<[f64; 2]>> = corners3
+                .iter()
+                .map(|(dy, dz)| cam.project([f.x, f.y - dy, z + dz]).map(|(p, _)| p))
+                .collect();
+            let centre = cam.project([f.x, f.y, z + 0.21]).map(|(p, _)| p);
+            let (dx, dy) = (f.x - x, f.y - y);
+            let d = (dx * dx + dy * dy).sqrt();
+            if dx <= 0.0 || d > 25.0 {
+                continue;
+            }
+            let (Some(c), Some(a), Some(b), Some(e), Some(g)) =
+                (centre, px[0], px[1], px[2], px[3])
+            else {
+                continue;
+            };
+            let corners = [a, b, e, g];
+            let inside = corners.iter().all(|p| {
+                p[0] >= 1.0
+                    && p[0] <= cam.width as f64 - 1.0
+                    && p[1] >= 1.0
+                    && p[1] <= cam.height as f64 - 1.0
+            });
+            truth.push(SetFence {
+                color: if f.blue {
+                    FenceColor::Blue
+                } else {
+                    FenceColor::Red
+                },
+                bearing_deg: (dy.atan2(dx) - pose.heading).to_degrees(),
+                distance_m: d,
+                in_view: inside,
+                occluded: false,
+                centre_px: c,
+                corners_px: corners,
+            });
+        }
+        out.push(SetFrame {
+            image: name,
+            light: label.into(),
+            camera: SetCamera {
+                width: cam_p.width,
+                height: cam_p.height,
+                fov_deg: cam_p.fov_deg,
+                pitch_deg: pose.pitch.to_degrees(),
+                roll_deg: pose.roll.to_degrees(),
+            },
+            fences: truth,
+        });
+    }
+    Ok(ImageSet {
+        format: SET_FORMAT.into(),
+        renderer: "skibot's own renderer (skibot vision export-set)".into(),
+        frames: out,
+    })
+}

@@ -175,6 +175,25 @@ enum VisionCommand {
         /// Seed of the poses, lighting and distractors.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Score an image set instead (DIR/truth.json in the layout of docs/vision-set.md, from
+        /// any renderer or camera), with the scenario's detector.
+        #[arg(long, value_name = "DIR")]
+        images: Option<PathBuf>,
+    },
+    /// Write an image set from skibot's own renderer in the layout `vision eval --images` reads
+    /// (DIR/truth.json and the frames as PNG).
+    ExportSet {
+        /// Scenario file (TOML) whose terrain, camera and renderer settings are used.
+        scenario: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "runs/vision-set")]
+        out: PathBuf,
+        /// Frames to render.
+        #[arg(long, default_value_t = 200)]
+        frames: usize,
+        /// Seed of the poses, lighting and distractors.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
     },
     /// Print the fences found in PNG or JPEG images as JSON (the format read from the file's
     /// content, not its name; an image that cannot be read gets an entry with its error, and
@@ -534,6 +553,93 @@ fn run(
     Ok(Ok(()))
 }
 
+/// Reads a PNG or JPEG image, the decoder chosen by the file's content, not its name.
+fn read_image(path: &Path) -> std::result::Result<skibot_vision::Image, String> {
+    let img = image::io::Reader::open(path)
+        .and_then(|r| r.with_guessed_format())
+        .map_err(|e| e.to_string())?
+        .decode()
+        .map_err(|e| e.to_string())?
+        .to_rgb8();
+    Ok(skibot_vision::Image {
+        width: img.width() as usize,
+        height: img.height() as usize,
+        rgb: img.pixels().map(|p| p.0).collect(),
+    })
+}
+
+/// `vision eval --images DIR`: the scenario's detector scored on an image set.
+fn eval_set(s: &Scenario, dir: &Path) -> Result<std::result::Result<(), Invalid>> {
+    let truth = dir.join("truth.json");
+    let text = match std::fs::read_to_string(&truth) {
+        Ok(t) => t,
+        Err(e) => return Ok(Err(Invalid(format!("{}: {e}", truth.display())))),
+    };
+    let set: skibot_vision::eval::ImageSet = match serde_json::from_str(&text) {
+        Ok(v) => v,
+        Err(e) => return Ok(Err(Invalid(format!("{}: {e}", truth.display())))),
+    };
+    if set.format != skibot_vision::eval::SET_FORMAT {
+        return Ok(Err(Invalid(format!(
+            "{}: format \"{}\", expected \"{}\"",
+            truth.display(),
+            set.format,
+            skibot_vision::eval::SET_FORMAT
+        ))));
+    }
+    let mut det = skibot_vision::Detector::new(&s.detector);
+    let mut scorer = skibot_vision::eval::SetScorer::default();
+    let mut out = Vec::new();
+    for (i, f) in set.frames.iter().enumerate() {
+        let c = &f.camera;
+        let sane = c.fov_deg > 1.0
+            && c.fov_deg < 170.0
+            && c.pitch_deg.is_finite()
+            && c.roll_deg.is_finite();
+        if !sane {
+            return Ok(Err(Invalid(format!(
+                "{}: frames[{i}].camera: field of view, pitch and roll must be finite (field of view 1 to 170 deg)",
+                truth.display()
+            ))));
+        }
+        let path = dir.join(&f.image);
+        let img = match read_image(&path) {
+            Ok(i) => i,
+            Err(e) => return Ok(Err(Invalid(format!("{}: {e}", path.display())))),
+        };
+        if (img.width, img.height) != (c.width, c.height) {
+            return Ok(Err(Invalid(format!(
+                "{}: {}x{} px, truth.json says frames[{i}].camera is {}x{}",
+                path.display(),
+                img.width,
+                img.height,
+                c.width,
+                c.height
+            ))));
+        }
+        let cam = skibot_vision::Camera::new(
+            &skibot_vision::CameraParams {
+                width: c.width,
+                height: c.height,
+                fov_deg: c.fov_deg,
+                pitch_deg: c.pitch_deg,
+            },
+            skibot_vision::Pose {
+                position: [0.0; 3],
+                heading: 0.0,
+                pitch: c.pitch_deg.to_radians(),
+                roll: c.roll_deg.to_radians(),
+            },
+        );
+        det.detect(&img, &cam, &mut out);
+        scorer.add(f, &out);
+    }
+    let mut report = serde_json::to_value(scorer.report())?;
+    report["set"] = serde_json::json!({"renderer": set.renderer, "dir": dir.display().to_string()});
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(Ok(()))
+}
+
 /// Writes one kept frame as `DIR/<kind>_<n>.png`.
 fn save_png(
     dir: &Path,
@@ -541,8 +647,12 @@ fn save_png(
     n: u64,
     img: &skibot_vision::Image,
 ) -> std::io::Result<()> {
-    let path = dir.join(format!("{}_{n:05}.png", kind.name()));
-    let f = std::io::BufWriter::new(std::fs::File::create(&path)?);
+    write_png(&dir.join(format!("{}_{n:05}.png", kind.name())), img)
+}
+
+/// Writes an image as PNG.
+fn write_png(path: &Path, img: &skibot_vision::Image) -> std::io::Result<()> {
+    let f = std::io::BufWriter::new(std::fs::File::create(path)?);
     let enc = image::codecs::png::PngEncoder::new(f);
     image::ImageEncoder::write_image(
         enc,
@@ -655,8 +765,60 @@ fn main() -> ExitCode {
             })(),
             VisionCommand::Eval {
                 scenario,
+                images: Some(set_dir),
+                ..
+            } => match load(scenario.as_deref()) {
+                Ok((s, _, _)) => eval_set(&s, &set_dir),
+                Err(e) => Ok(Err(e)),
+            },
+            VisionCommand::ExportSet {
+                scenario,
+                out,
                 frames,
                 seed,
+            } => (|| {
+                let (mut s, dir, name) = match load(scenario.as_deref()) {
+                    Ok(v) => v,
+                    Err(e) => return Ok(Err(e)),
+                };
+                s.seed = seed;
+                s.resolve();
+                let terrain = match s.validate(&dir, &name) {
+                    Ok(t) => t,
+                    Err(e) => return Ok(Err(report(&e))),
+                };
+                let ground = skibot_vision::Ground::sampled(
+                    terrain.extent,
+                    s.render.ground_cell_m,
+                    |x, y| terrain.height(x, y),
+                );
+                std::fs::create_dir_all(&out)
+                    .with_context(|| format!("creating {}", out.display()))?;
+                let set = skibot_vision::eval::render_set(
+                    &s.camera,
+                    ground,
+                    &s.render,
+                    frames,
+                    seed,
+                    |name, img| write_png(&out.join(name), img),
+                )
+                .with_context(|| format!("writing frames to {}", out.display()))?;
+                std::fs::write(
+                    out.join("truth.json"),
+                    serde_json::to_string_pretty(&set)? + "\n",
+                )
+                .with_context(|| format!("writing {}/truth.json", out.display()))?;
+                eprintln!(
+                    "{frames} frames and truth.json written to {}",
+                    out.display()
+                );
+                Ok(Ok(()))
+            })(),
+            VisionCommand::Eval {
+                scenario,
+                frames,
+                seed,
+                images: None,
             } => (|| {
                 let (mut s, dir, name) = match load(scenario.as_deref()) {
                     Ok(v) => v,
@@ -743,13 +905,8 @@ fn main() -> ExitCode {
                 let mut all = Vec::new();
                 let mut unreadable = 0usize;
                 for path in &images {
-                    // the decoder by the file's content, not its name
-                    let decoded = image::io::Reader::open(path)
-                        .and_then(|r| r.with_guessed_format())
-                        .map_err(|e| e.to_string())
-                        .and_then(|r| r.decode().map_err(|e| e.to_string()));
-                    let img = match decoded {
-                        Ok(i) => i.to_rgb8(),
+                    let frame = match read_image(path) {
+                        Ok(i) => i,
                         Err(e) => {
                             unreadable += 1;
                             eprintln!("{}: {e}", path.display());
@@ -760,12 +917,7 @@ fn main() -> ExitCode {
                             continue;
                         }
                     };
-                    let (w, h) = (img.width() as usize, img.height() as usize);
-                    let frame = skibot_vision::Image {
-                        width: w,
-                        height: h,
-                        rgb: img.pixels().map(|p| p.0).collect(),
-                    };
+                    let (w, h) = (frame.width, frame.height);
                     let cam = skibot_vision::Camera::new(
                         &skibot_vision::CameraParams {
                             width: w,

@@ -323,6 +323,36 @@ fn vision_renders_frames_and_detects_fences_in_them() {
     assert!(o.status.success());
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(r["frames"], 20);
+    // an image set in the layout of docs/vision-set.md, written by skibot's renderer and scored
+    let set = d.join("set");
+    let o = skibot(&[
+        "vision",
+        "export-set",
+        "--out",
+        set.to_str().unwrap(),
+        "--frames",
+        "20",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = skibot(&["vision", "eval", "--images", set.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["frames"], 20);
+    assert!(r["visible_within_15m"].as_u64().unwrap() > 5, "{r}");
+    assert!(r["detection_rate"].as_f64().unwrap() > 0.9, "{r}");
+    // a set with a frame of the wrong size, or no truth.json, is refused naming the file
+    let truth = std::fs::read_to_string(set.join("truth.json")).unwrap();
+    std::fs::write(
+        set.join("truth.json"),
+        truth.replacen("\"width\": 320", "\"width\": 321", 1),
+    )
+    .unwrap();
+    let o = skibot(&["vision", "eval", "--images", set.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("frame_0000.png"));
+    let o = skibot(&["vision", "eval", "--images", d.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("truth.json"));
     // a run keeps every n-th camera and chase frame in its directory, with geometric
     // perception too
     let run = d.join("run");
