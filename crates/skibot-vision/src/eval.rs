@@ -464,7 +464,7 @@ pub fn render_set(
             let centre = cam.project([f.x, f.y, z + 0.21]).map(|(p, _)| p);
             let (dx, dy) = (f.x - x, f.y - y);
             let d = (dx * dx + dy * dy).sqrt();
-            if dx <= 0.0 || d > 25.0 {
+            if dx <= 0.0 {
                 continue;
             }
             let (Some(c), Some(a), Some(b), Some(e), Some(g)) =
