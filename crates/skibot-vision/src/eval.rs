@@ -54,6 +54,38 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
+/// The slalom the evaluations look at: eight gates 15 m apart, 1.5 m either side.
+fn eval_fences() -> Vec<Fence> {
+    (0..8)
+        .map(|i| Fence {
+            x: 15.0 + 15.0 * i as f64,
+            y: if i % 2 == 0 { -1.5 } else { 1.5 },
+            blue: i % 2 == 0,
+        })
+        .collect()
+}
+
+/// A random view along the slalom: the camera's pose (rolled within `+-roll / 2` rad) and the
+/// light, drawn from `r` in a fixed order.
+fn draw_view(r: &mut Rng, cam_p: &CameraParams, ground: &Ground, roll: f64) -> (Pose, Light) {
+    let x = 2.0 + 100.0 * r.uniform();
+    let y = -3.0 + 6.0 * r.uniform();
+    let pose = Pose {
+        position: [x, y, ground.height(x, y) + 0.75 + 0.2 * r.uniform()],
+        heading: 0.6 * (r.uniform() - 0.5),
+        pitch: (cam_p.pitch_deg + 4.0 * (r.uniform() - 0.5)).to_radians(),
+        roll: roll * (r.uniform() - 0.5),
+    };
+    let light = Light {
+        sun_elevation_deg: 10.0 + 50.0 * r.uniform(),
+        sun_azimuth_deg: 360.0 * r.uniform(),
+        overcast: r.uniform(),
+        exposure: 0.6 + 0.8 * r.uniform(),
+        noise: 1.0 + 6.0 * r.uniform(),
+    };
+    (pose, light)
+}
+
 /// Renders `frames` views of a slalom of eight gates 15 m apart on `ground` (which should
 /// cover x from 0 to 140 m) from poses along it, under lighting drawn from the seed, and scores
 /// the detector.
@@ -65,13 +97,7 @@ pub fn evaluate(
     frames: usize,
     seed: u64,
 ) -> EvalReport {
-    let fences: Vec<Fence> = (0..8)
-        .map(|i| Fence {
-            x: 15.0 + 15.0 * i as f64,
-            y: if i % 2 == 0 { -1.5 } else { 1.5 },
-            blue: i % 2 == 0,
-        })
-        .collect();
+    let fences = eval_fences();
     let scene = Scene::with_distractors(ground, fences.clone(), 140.0, render_p, seed);
     let ground = &scene.ground;
     let mut r = Rng(seed ^ 0xE7A1);
@@ -89,21 +115,8 @@ pub fn evaluate(
     let mut band_seen = [(0usize, 0usize); 4];
     let third = |v: f64, lo: f64, hi: f64| ((3.0 * (v - lo) / (hi - lo)).floor() as usize).min(2);
     for k in 0..frames {
-        let x = 2.0 + 100.0 * r.uniform();
-        let y = -3.0 + 6.0 * r.uniform();
-        let pose = Pose {
-            position: [x, y, ground.height(x, y) + 0.75 + 0.2 * r.uniform()],
-            heading: 0.6 * (r.uniform() - 0.5),
-            pitch: (cam_p.pitch_deg + 4.0 * (r.uniform() - 0.5)).to_radians(),
-            roll: 0.7 * (r.uniform() - 0.5),
-        };
-        let light = Light {
-            sun_elevation_deg: 10.0 + 50.0 * r.uniform(),
-            sun_azimuth_deg: 360.0 * r.uniform(),
-            overcast: r.uniform(),
-            exposure: 0.6 + 0.8 * r.uniform(),
-            noise: 1.0 + 6.0 * r.uniform(),
-        };
+        let (pose, light) = draw_view(&mut r, cam_p, ground, 0.7);
+        let [x, y, _] = pose.position;
         let cam = Camera::new(cam_p, pose);
         renderer.render(&cam, &scene, &light, seed ^ k as u64, &mut img);
         det.detect(&img, &cam, &mut out);
@@ -413,13 +426,7 @@ pub fn render_set(
     seed: u64,
     mut save: impl FnMut(&str, &Image) -> std::io::Result<()>,
 ) -> std::io::Result<ImageSet> {
-    let fences: Vec<Fence> = (0..8)
-        .map(|i| Fence {
-            x: 15.0 + 15.0 * i as f64,
-            y: if i % 2 == 0 { -1.5 } else { 1.5 },
-            blue: i % 2 == 0,
-        })
-        .collect();
+    let fences = eval_fences();
     let scene = Scene::with_distractors(ground, fences.clone(), 140.0, render_p, seed);
     let ground = &scene.ground;
     let mut r = Rng(seed ^ 0x5E7);
@@ -427,21 +434,8 @@ pub fn render_set(
     let mut renderer = Renderer::new();
     let mut out = Vec::with_capacity(frames);
     for k in 0..frames {
-        let x = 2.0 + 100.0 * r.uniform();
-        let y = -3.0 + 6.0 * r.uniform();
-        let pose = Pose {
-            position: [x, y, ground.height(x, y) + 0.75 + 0.2 * r.uniform()],
-            heading: 0.6 * (r.uniform() - 0.5),
-            pitch: (cam_p.pitch_deg + 4.0 * (r.uniform() - 0.5)).to_radians(),
-            roll: 0.8 * (r.uniform() - 0.5),
-        };
-        let light = Light {
-            sun_elevation_deg: 10.0 + 50.0 * r.uniform(),
-            sun_azimuth_deg: 360.0 * r.uniform(),
-            overcast: r.uniform(),
-            exposure: 0.6 + 0.8 * r.uniform(),
-            noise: 1.0 + 6.0 * r.uniform(),
-        };
+        let (pose, light) = draw_view(&mut r, cam_p, ground, 0.8);
+        let [x, y, _] = pose.position;
         let label = if light.overcast > 2.0 / 3.0 {
             "overcast"
         } else if light.sun_elevation_deg < 27.0 {

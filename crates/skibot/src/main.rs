@@ -553,6 +553,13 @@ fn run(
     Ok(Ok(()))
 }
 
+/// The scenario's own snow surface for the renderer, continued as its plane past its end.
+fn vision_ground(s: &Scenario, terrain: &skibot_world::Terrain) -> skibot_vision::Ground {
+    skibot_vision::Ground::sampled(terrain.extent, s.render.ground_cell_m, |x, y| {
+        terrain.height(x, y)
+    })
+}
+
 /// Reads a PNG or JPEG image, the decoder chosen by the file's content, not its name.
 fn read_image(path: &Path) -> std::result::Result<skibot_vision::Image, String> {
     let img = image::io::Reader::open(path)
@@ -777,21 +784,12 @@ fn main() -> ExitCode {
                 frames,
                 seed,
             } => (|| {
-                let (mut s, dir, name) = match load(scenario.as_deref()) {
+                let (s, _, _, terrain) = match prepared(scenario.as_deref(), None, &[], Some(seed))
+                {
                     Ok(v) => v,
                     Err(e) => return Ok(Err(e)),
                 };
-                s.seed = seed;
-                s.resolve();
-                let terrain = match s.validate(&dir, &name) {
-                    Ok(t) => t,
-                    Err(e) => return Ok(Err(report(&e))),
-                };
-                let ground = skibot_vision::Ground::sampled(
-                    terrain.extent,
-                    s.render.ground_cell_m,
-                    |x, y| terrain.height(x, y),
-                );
+                let ground = vision_ground(&s, &terrain);
                 std::fs::create_dir_all(&out)
                     .with_context(|| format!("creating {}", out.display()))?;
                 let set = skibot_vision::eval::render_set(
@@ -820,22 +818,12 @@ fn main() -> ExitCode {
                 seed,
                 images: None,
             } => (|| {
-                let (mut s, dir, name) = match load(scenario.as_deref()) {
+                let (s, _, _, terrain) = match prepared(scenario.as_deref(), None, &[], Some(seed))
+                {
                     Ok(v) => v,
                     Err(e) => return Ok(Err(e)),
                 };
-                s.seed = seed;
-                s.resolve();
-                let terrain = match s.validate(&dir, &name) {
-                    Ok(t) => t,
-                    Err(e) => return Ok(Err(report(&e))),
-                };
-                // the scenario's own snow surface, continued as its plane past its end
-                let ground = skibot_vision::Ground::sampled(
-                    terrain.extent,
-                    s.render.ground_cell_m,
-                    |x, y| terrain.height(x, y),
-                );
+                let ground = vision_ground(&s, &terrain);
                 let r = skibot_vision::eval::evaluate(
                     &s.camera,
                     &s.detector,
