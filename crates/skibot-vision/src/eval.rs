@@ -54,6 +54,51 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
+/// A fence panel's corners in the image (bottom left, bottom right, top right, top left as seen
+/// from uphill), or `None` when one is behind the camera.
+fn panel_corners(cam: &Camera, ground: &Ground, f: &Fence) -> Option<[[f64; 2]; 4]> {
+    let z = ground.height(f.x, f.y);
+    let mut px = [[0.0; 2]; 4];
+    for (k, (dy, dz)) in [(0.3, 0.0), (-0.3, 0.0), (-0.3, 0.42), (0.3, 0.42)]
+        .into_iter()
+        .enumerate()
+    {
+        px[k] = cam.project([f.x, f.y + dy, z + dz])?.0;
+    }
+    Some(px)
+}
+
+/// Whether the whole panel lies inside the image, more than a pixel from its border (a fence
+/// cut by the border is not counted, and the detector does not report it).
+fn panel_in_image(cam: &Camera, corners: &[[f64; 2]; 4]) -> bool {
+    corners.iter().all(|p| {
+        p[0] >= 1.0
+            && p[0] <= cam.width as f64 - 1.0
+            && p[1] >= 1.0
+            && p[1] <= cam.height as f64 - 1.0
+    })
+}
+
+/// The nearest detection not `used` yet of `color` within 3 degrees of `bearing` (rad).
+fn nearest_match(
+    dets: &[Detection],
+    used: &[bool],
+    color: FenceColor,
+    bearing: f64,
+) -> Option<usize> {
+    dets.iter()
+        .enumerate()
+        .filter(|(i, o)| {
+            !used[*i] && o.color == color && (o.bearing - bearing).abs() < 3f64.to_radians()
+        })
+        .min_by(|a, b| {
+            (a.1.bearing - bearing)
+                .abs()
+                .total_cmp(&(b.1.bearing - bearing).abs())
+        })
+        .map(|(i, _)| i)
+}
+
 /// The slalom the evaluations look at: eight gates 15 m apart, 1.5 m either side.
 fn eval_fences() -> Vec<Fence> {
     (0..8)
@@ -122,20 +167,7 @@ pub fn evaluate(
         det.detect(&img, &cam, &mut out);
         let mut used = vec![false; out.len()];
         for f in &fences {
-            // visible: the whole fence panel inside the image (a fence cut by the border is
-            // not counted, and the detector does not report it)
-            let z = ground.height(f.x, f.y);
-            let inside = [(-0.3, 0.0), (0.3, 0.0), (0.3, 0.42), (-0.3, 0.42)]
-                .iter()
-                .all(|(dy, dz)| {
-                    cam.project([f.x, f.y + dy, z + dz]).is_some_and(|(px, _)| {
-                        px[0] >= 1.0
-                            && px[0] <= cam.width as f64 - 1.0
-                            && px[1] >= 1.0
-                            && px[1] <= cam.height as f64 - 1.0
-                    })
-                });
-            if !inside {
+            if !panel_corners(&cam, ground, f).is_some_and(|c| panel_in_image(&cam, &c)) {
                 continue;
             }
             let (dx, dy) = (f.x - x, f.y - y);
@@ -146,18 +178,7 @@ pub fn evaluate(
             } else {
                 FenceColor::Red
             };
-            // the nearest unused detection of the colour within 3 degrees
-            let m = out
-                .iter()
-                .enumerate()
-                .filter(|(i, o)| {
-                    !used[*i] && o.color == color && (o.bearing - bearing).abs() < 3f64.to_radians()
-                })
-                .min_by(|a, b| {
-                    (a.1.bearing - bearing)
-                        .abs()
-                        .total_cmp(&(b.1.bearing - bearing).abs())
-                });
+            let m = nearest_match(&out, &used, color, bearing).map(|i| (i, &out[i]));
             let classes = [
                 third(light.overcast, 0.0, 1.0),
                 third(light.exposure, 0.6, 1.4),
@@ -337,19 +358,7 @@ impl SetScorer {
         for f in frame.fences.iter().filter(|f| f.in_view && !f.occluded) {
             let bearing = f.bearing_deg.to_radians();
             let d = f.distance_m;
-            let m = dets
-                .iter()
-                .enumerate()
-                .filter(|(i, o)| {
-                    !used[*i]
-                        && o.color == f.color
-                        && (o.bearing - bearing).abs() < 3f64.to_radians()
-                })
-                .min_by(|a, b| {
-                    (a.1.bearing - bearing)
-                        .abs()
-                        .total_cmp(&(b.1.bearing - bearing).abs())
-                });
+            let m = nearest_match(dets, &used, f.color, bearing).map(|i| (i, &dets[i]));
             let band = if d >= 0.0 {
                 ((d / 5.0) as usize).min(4)
             } else {
@@ -450,29 +459,16 @@ pub fn render_set(
         let mut truth = Vec::new();
         for f in &fences {
             let z = ground.height(f.x, f.y);
-            let corners3 = [(-0.3, 0.0), (0.3, 0.0), (0.3, 0.42), (-0.3, 0.42)];
-            let px: Vec<Option<[f64; 2]>> = corners3
-                .iter()
-                .map(|(dy, dz)| cam.project([f.x, f.y - dy, z + dz]).map(|(p, _)| p))
-                .collect();
             let centre = cam.project([f.x, f.y, z + 0.21]).map(|(p, _)| p);
             let (dx, dy) = (f.x - x, f.y - y);
             let d = (dx * dx + dy * dy).sqrt();
             if dx <= 0.0 {
                 continue;
             }
-            let (Some(c), Some(a), Some(b), Some(e), Some(g)) =
-                (centre, px[0], px[1], px[2], px[3])
-            else {
+            let (Some(c), Some(corners)) = (centre, panel_corners(&cam, ground, f)) else {
                 continue;
             };
-            let corners = [a, b, e, g];
-            let inside = corners.iter().all(|p| {
-                p[0] >= 1.0
-                    && p[0] <= cam.width as f64 - 1.0
-                    && p[1] >= 1.0
-                    && p[1] <= cam.height as f64 - 1.0
-            });
+            let inside = panel_in_image(&cam, &corners);
             truth.push(SetFence {
                 color: if f.blue {
                     FenceColor::Blue
