@@ -408,14 +408,27 @@ impl Scenario {
             skibot_vision::render::MAX_NOISE,
         );
         let d = &self.detector;
-        c.within("detector.chroma_margin", d.chroma_margin, 0.0, 1.0);
-        c.within("detector.red_max_green", d.red_max_green, 0.0, 1.0);
-        c.within(
-            "detector.blue_max_hue_deg",
-            d.blue_max_hue_deg,
-            180.0,
-            300.0,
-        );
+        c.within("detector.white_quantile", d.white_quantile, 0.0, 1.0);
+        if d.levels.is_empty() || d.levels.len() > 32 {
+            c.fail(
+                "detector.levels",
+                format!("{:?}", d.levels),
+                "must list 1 to 32 thresholds",
+            );
+        }
+        for (i, l) in d.levels.iter().enumerate() {
+            c.within(&format!("detector.levels[{i}]"), *l, -1.0, 1.0);
+            if i > 0 && *l <= d.levels[i - 1] {
+                c.fail(
+                    &format!("detector.levels[{i}]"),
+                    l,
+                    "must be above the level before it (ascending)",
+                );
+            }
+        }
+        c.within("detector.red_max_orange", d.red_max_orange, -1.0, 1.0);
+        c.within("detector.min_fill", d.min_fill, 0.0, 1.0);
+        c.within("detector.min_contrast", d.min_contrast, 0.0, 2.0);
         if d.min_pixels == 0 {
             c.fail("detector.min_pixels", d.min_pixels, "must be at least 1");
         }
@@ -431,6 +444,7 @@ impl Scenario {
         c.positive("detector.fence[0]", d.fence[0]);
         c.positive("detector.fence[1]", d.fence[1]);
         c.within("detector.width_correction", d.width_correction, 0.1, 10.0);
+        c.within("detector.yaw_deg", d.yaw_deg, 0.0, 89.0);
         let t = &self.tracker;
         c.within("tracker.gain_growing", t.gain_growing, 0.0, 1.0);
         c.within("tracker.gain_shrinking", t.gain_shrinking, 0.0, 1.0);

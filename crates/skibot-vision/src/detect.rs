@@ -1,8 +1,18 @@
-//! The gate detector (paper sections 4 and 6.1): colour segmentation that holds under changing
-//! light (chromaticity, not brightness), connected components, a rectangle fitted by second
-//! moments in the image turned back by the camera's roll, rejection of blobs that are not
-//! fence-shaped, bearing from the image position through the camera model and distance from the
-//! known fence width.
+//! The gate detector (paper sections 4 and 6.1), made not to depend on one renderer's colours:
+//!
+//! 1. white balance from the snow: the brightest pixels' median colour is taken as white;
+//! 2. each pixel's chromaticity in linear light towards blue and towards red (orange is not red);
+//! 3. a ladder of thresholds on each chromaticity: the connected components at every level
+//!    (each level searched only inside the components of the level below), so that a fence is
+//!    cut out of a bluish snow at a high level and out of fog at a low one;
+//! 4. each component's contrast over the ring of pixels around it, and the level nearest its
+//!    half-contrast kept (its edges then sit where a blurred edge crosses half way, whatever the
+//!    blur), one per place;
+//! 5. fence-shaped only: not cut by the border, width over height and how fully the panel fills
+//!    its rectangle, measured in the image turned back by the camera's roll (the rectangle of
+//!    the paper, rotated by theta + q3 + psi);
+//! 6. bearing from the image position through the camera model and distance from the known
+//!    fence width.
 
 use serde::{Deserialize, Serialize};
 use skibot_msgs::FenceColor;
@@ -10,42 +20,49 @@ use skibot_msgs::FenceColor;
 use crate::camera::Camera;
 use crate::render::Image;
 
-/// Detector parameters (scenario section `[vision]`).
+/// Detector parameters (scenario section `[detector]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DetectorParams {
-    /// Chromaticity margin of a fence colour over the other channels (0.25: the blue of the sky
-    /// stays below it).
-    pub chroma_margin: f64,
-    /// Largest green share of a red fence's colour (0.22: orange is not red).
-    pub red_max_green: f64,
-    /// Largest hue of a blue fence, deg (231: the fence is about 225, dark-blue clothing 233).
-    pub blue_max_hue_deg: f64,
-    /// Darkest pixel considered, sum of channels (60).
-    pub min_brightness: u32,
-    /// Smallest blob, px (12: a fence about 25 m away).
+    /// Share of the pixels darker than the white reference (0.7: the brightest 30 % of the
+    /// frame, snow and sky, set the white balance by their median colour).
+    pub white_quantile: f64,
+    /// The chromaticity thresholds tried, ascending: `(b - max(r, g)) / (r + g + b)` for blue,
+    /// `(r - max(g, b)) / (r + g + b)` for red, in white-balanced linear light.
+    pub levels: Vec<f64>,
+    /// Largest `(g - b) / (r + g + b)` of a red pixel (0.10: orange is not red).
+    pub red_max_orange: f64,
+    /// Smallest blob, px (20: a fence about 20 m away).
     pub min_pixels: usize,
-    /// Fence-shaped: width over height of the fitted rectangle within this range (0.7, 3.5).
+    /// Fence-shaped: width over height of the fitted rectangle within this range (0.9, 3.0).
     pub aspect: [f64; 2],
+    /// Fence-shaped: the rows that carry the panel fill at least this share of its rectangle
+    /// (0.75).
+    pub min_fill: f64,
+    /// Smallest chromaticity contrast of a blob over the ring around it (0.05).
+    pub min_contrast: f64,
     /// Fence width and height, m (0.6, 0.4).
     pub fence: [f64; 2],
-    /// Scale on the measured width (0.95): edge pixels and the poles make a blob about 5 %
-    /// wider than the fence (measured with `skibot vision eval`), which would put gates 5 % too
-    /// near.
+    /// Scale on the measured width (1.0).
     pub width_correction: f64,
+    /// How far a fence may turn from facing straight uphill, deg (10): weighs the distance
+    /// from its width against the distance from its height, which the turn does not change.
+    pub yaw_deg: f64,
 }
 
 impl Default for DetectorParams {
     fn default() -> Self {
         Self {
-            chroma_margin: 0.25,
-            red_max_green: 0.22,
-            blue_max_hue_deg: 231.0,
-            min_brightness: 60,
-            min_pixels: 12,
-            aspect: [0.7, 3.5],
+            white_quantile: 0.7,
+            levels: vec![0.06, 0.10, 0.16, 0.24, 0.34, 0.46, 0.60],
+            red_max_orange: 0.10,
+            min_pixels: 20,
+            aspect: [0.9, 3.0],
+            min_fill: 0.75,
+            min_contrast: 0.05,
             fence: [0.6, 0.4],
-            width_correction: 0.95,
+            width_correction: 1.0,
+            yaw_deg: 10.0,
         }
     }
 }
@@ -69,12 +86,47 @@ pub struct Detection {
     pub distance: f64,
 }
 
-/// The colour tests' constants.
-struct Thresholds {
-    margin: f32,
-    blue_hue: f32,
-    red_green: f32,
-    dark: f32,
+/// A pixel box, inclusive-exclusive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Bbox {
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+}
+
+impl Bbox {
+    fn overlaps(&self, o: &Bbox) -> bool {
+        self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
+    }
+}
+
+/// A fence-shaped component at one level.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    /// How far the level is from the blob's half-contrast (smaller is better).
+    miss: f64,
+    bbox: Bbox,
+    pixels: usize,
+    /// Extent across and lowest row in the image turned back by the roll, px.
+    a: [f64; 2],
+    b_max: f64,
+    /// The panel's width and height, px.
+    size: [f64; 2],
+    /// Mean chromaticity of the ring around the blob and of the blob.
+    contrast: [f64; 2],
+    cls: usize,
+}
+
+/// A component's measures.
+#[derive(Debug, Clone, Copy)]
+struct Blob {
+    bbox: Bbox,
+    pixels: usize,
+    edge: bool,
+    a: [f64; 2],
+    b: [f64; 2],
+    chroma_sum: f64,
 }
 
 /// The detector with its reusable buffers.
@@ -82,9 +134,39 @@ struct Thresholds {
 pub struct Detector {
     /// Parameters.
     pub p: DetectorParams,
-    class: Vec<u8>,
-    seen: Vec<bool>,
+    /// Chromaticity towards blue and towards red of each pixel.
+    chroma: [Vec<f32>; 2],
+    /// The component that last took each pixel.
+    stamp: Vec<u32>,
     stack: Vec<usize>,
+    /// Each pixel's coordinates in the image turned back by the roll.
+    rolled: Vec<[f32; 2]>,
+    /// Pixels per rolled row of the current component.
+    rows: Vec<u32>,
+    /// Components to search at the next level, and this level's.
+    parents: Vec<Bbox>,
+    children: Vec<Bbox>,
+    cands: Vec<Candidate>,
+    kept: Vec<Candidate>,
+    /// Image rows of the buffers.
+    chroma_rows: usize,
+}
+
+/// sRGB to linear light, for each 8-bit value.
+fn linear_table() -> &'static [f32; 256] {
+    static T: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();
+    T.get_or_init(|| {
+        let mut t = [0f32; 256];
+        for (i, v) in t.iter_mut().enumerate() {
+            let c = i as f64 / 255.0;
+            *v = if c <= 0.04045 {
+                c / 12.92
+            } else {
+                ((c + 0.055) / 1.055).powf(2.4)
+            } as f32;
+        }
+        t
+    })
 }
 
 impl Detector {
@@ -96,26 +178,71 @@ impl Detector {
         }
     }
 
-    /// The pixel's class: 0 none, 1 blue, 2 red. The chromaticity tests `c - max(others) >
-    /// margin` on `c / (r + g + b)` are made without the division, as `c - max(others) >
-    /// margin (r + g + b)`.
-    #[inline(always)]
-    fn classify(k: &Thresholds, px: [u8; 3]) -> u8 {
-        let (r, g, b) = (px[0] as f32, px[1] as f32, px[2] as f32);
-        let s = r + g + b;
-        let m = k.margin * s;
-        // blue: the fence's hue (about 225 deg), not the deeper blue of clothing (about 233
-        // deg): hue = 240 - 60 (g - r) / (b - min(r, g)) <= H
-        let blue = b - r.max(g) > m && 60.0 * (g - r) >= k.blue_hue * (b - r.min(g));
-        let red = r - g.max(b) > m && g < k.red_green * s;
-        if s < k.dark {
-            0
-        } else if blue {
-            1
-        } else if red {
-            2
-        } else {
-            0
+    /// Stage 1: the white reference, the median colour of the pixels at or above the
+    /// `white_quantile` of brightness, in linear light.
+    fn white(&self, img: &Image) -> [f32; 3] {
+        let mut bright = [0u32; 766];
+        for px in &img.rgb {
+            bright[px[0] as usize + px[1] as usize + px[2] as usize] += 1;
+        }
+        let n = img.rgb.len() as f64;
+        let want = (self.p.white_quantile.clamp(0.0, 1.0) * n) as u64;
+        let (mut acc, mut cut) = (0u64, 765usize);
+        for (s, c) in bright.iter().enumerate() {
+            acc += *c as u64;
+            if acc > want {
+                cut = s;
+                break;
+            }
+        }
+        let mut hist = [[0u32; 256]; 3];
+        let mut count = 0u64;
+        for px in &img.rgb {
+            if px[0] as usize + px[1] as usize + px[2] as usize >= cut {
+                for k in 0..3 {
+                    hist[k][px[k] as usize] += 1;
+                }
+                count += 1;
+            }
+        }
+        let lin = linear_table();
+        let mut w = [1f32; 3];
+        for k in 0..3 {
+            let (mut acc, half) = (0u64, count / 2);
+            for (v, c) in hist[k].iter().enumerate() {
+                acc += *c as u64;
+                if acc > half {
+                    w[k] = lin[v].max(1e-3);
+                    break;
+                }
+            }
+        }
+        w
+    }
+
+    /// Stage 2: each pixel's chromaticity towards blue and towards red in white-balanced
+    /// linear light; `-1` for red where the pixel is orange.
+    fn chromaticity(&mut self, img: &Image) {
+        let w = self.white(img);
+        let lin = linear_table();
+        let g = [1.0 / w[0], 1.0 / w[1], 1.0 / w[2]];
+        let orange = self.p.red_max_orange as f32;
+        let n = img.rgb.len();
+        for c in &mut self.chroma {
+            c.resize(n, 0.0);
+        }
+        let [blue, red] = &mut self.chroma;
+        for ((px, cb), cr) in img.rgb.iter().zip(blue.iter_mut()).zip(red.iter_mut()) {
+            let r = lin[px[0] as usize] * g[0];
+            let gg = lin[px[1] as usize] * g[1];
+            let b = lin[px[2] as usize] * g[2];
+            let s = r + gg + b + 1e-4;
+            *cb = (b - r.max(gg)) / s;
+            *cr = if gg - b < orange * s {
+                (r - gg.max(b)) / s
+            } else {
+                -1.0
+            };
         }
     }
 
@@ -124,124 +251,293 @@ impl Detector {
         out.clear();
         let (w, h) = (img.width, img.height);
         let n = w * h;
-        self.class.resize(n, 0);
-        self.seen.clear();
-        self.seen.resize(n, false);
+        if n == 0 {
+            return;
+        }
+        self.chromaticity(img);
+        self.chroma_rows = h;
+        self.stamp.clear();
+        self.stamp.resize(n, 0);
         // room for a blob as large as the image: no allocation once the buffers have grown
         if self.stack.capacity() < n {
             self.stack.reserve(n - self.stack.len());
         }
-        let k = Thresholds {
-            margin: self.p.chroma_margin as f32,
-            blue_hue: (240.0 - self.p.blue_max_hue_deg) as f32,
-            red_green: self.p.red_max_green as f32,
-            dark: self.p.min_brightness as f32,
-        };
-        for (c, px) in self.class.iter_mut().zip(&img.rgb) {
-            *c = Self::classify(&k, *px);
-        }
         let (sr, cr) = cam.pose.roll.sin_cos();
         let [cx, cy] = cam.centre;
-        for start in 0..n {
-            if self.class[start] == 0 || self.seen[start] {
-                continue;
-            }
-            let cls = self.class[start];
-            // flood fill, measuring the blob in the image turned back by the roll: its area, its
-            // extent across and its lowest row (the fence stands on the snow)
-            let mut cnt = 0usize;
-            let mut edge = false;
-            let (mut amin, mut amax, mut bmax) =
-                (f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-            self.stack.clear();
-            self.stack.push(start);
-            self.seen[start] = true;
-            while let Some(i) = self.stack.pop() {
-                let (u, v) = ((i % w) as f64 + 0.5 - cx, (i / w) as f64 + 0.5 - cy);
-                // the image rolls opposite to the camera: turn back by the roll
-                let (a, b) = (cr * u - sr * v, sr * u + cr * v);
-                cnt += 1;
-                amin = amin.min(a);
-                amax = amax.max(a);
-                bmax = bmax.max(b);
-                let (x, y) = (i % w, i / w);
-                edge |= x == 0 || y == 0 || x + 1 == w || y + 1 == h;
-                let mut push = |j: usize| {
-                    if self.class[j] == cls && !self.seen[j] {
-                        self.seen[j] = true;
-                        self.stack.push(j);
-                    }
-                };
-                if x > 0 {
-                    push(i - 1);
-                }
-                if x + 1 < w {
-                    push(i + 1);
-                }
-                if y > 0 {
-                    push(i - w);
-                }
-                if y + 1 < h {
-                    push(i + w);
-                }
-            }
-            // too small, or cut by the image's border (a partial view has the wrong shape)
-            if cnt < self.p.min_pixels || edge {
-                continue;
-            }
-            let k = cnt as f64;
-            // the rectangle in the image turned back by the roll: its extent (the poles stand at
-            // the fence's ends, so they do not widen it), each side one pixel longer than the
-            // span of the pixel centres
-            // width: the extent across, and the width a filled panel of the fence's proportions
-            // would have for this area; the smaller is the less disturbed by poles and by the
-            // pixel grid of a rolled image
-            let aspect_panel = self.p.fence[0] / self.p.fence[1];
-            let width = (amax - amin + 1.0).min((aspect_panel * k).sqrt());
-            // the height of a filled rectangle of the blob's width and area: the thin poles add
-            // little area, so this is the panel's height; a tall figure or a lone pole stays tall
-            let height = (k / width).max(1.0);
-            let (ma, mb) = (0.5 * (amin + amax), bmax + 0.5 - 0.5 * height);
-            let aspect = width / height;
-            if !(self.p.aspect[0]..=self.p.aspect[1]).contains(&aspect) {
-                continue;
-            }
-            // back to image coordinates
-            let (u, v) = (cr * ma + sr * mb + cx, -sr * ma + cr * mb + cy);
-            let ray = cam.ray(u, v);
-            let az = ray[1].atan2(ray[0]);
-            let bearing = wrap(az - cam.pose.heading);
-            // the fence faces uphill (its normal is x): seen from azimuth az its width shrinks by
-            // |cos az|; depth along the optical axis from the pinhole, then along the ray
-            let depth = cam.focal * self.p.fence[0] * az.cos().abs().max(0.2)
-                / (width * self.p.width_correction);
-            let xn = (u - cx) / cam.focal;
-            let distance = depth * (1.0 + xn * xn).sqrt();
-            let corner = |da: f64, db: f64| {
-                let (a, b) = (ma + da, mb + db);
-                [cr * a + sr * b + cx, -sr * a + cr * b + cy]
-            };
-            let (hw, hh) = (0.5 * width, 0.5 * height);
-            out.push(Detection {
-                color: if cls == 1 {
-                    FenceColor::Blue
-                } else {
-                    FenceColor::Red
-                },
-                pixels: cnt,
-                centre: [u, v],
-                corners: [
-                    corner(-hw, -hh),
-                    corner(hw, -hh),
-                    corner(hw, hh),
-                    corner(-hw, hh),
-                ],
-                angle: -cam.pose.roll,
-                bearing,
-                distance,
+        self.rolled.resize(n, [0.0; 2]);
+        for (i, r) in self.rolled.iter_mut().enumerate() {
+            let (u, v) = ((i % w) as f64 + 0.5 - cx, (i / w) as f64 + 0.5 - cy);
+            // the image rolls opposite to the camera: turn back by the roll
+            *r = [(cr * u - sr * v) as f32, (sr * u + cr * v) as f32];
+        }
+        self.rows.resize(w + h + 4, 0);
+        // at most this many disjoint blobs of `min_pixels` per level: grown once, no
+        // allocation afterwards
+        let most = n / self.p.min_pixels.max(1) + 1;
+        for v in [&mut self.parents, &mut self.children] {
+            v.reserve(most.saturating_sub(v.len()));
+        }
+        let cands = most * self.p.levels.len();
+        self.cands.reserve(cands.saturating_sub(self.cands.len()));
+        self.kept.reserve(cands.saturating_sub(self.kept.len()));
+        let mut id = 0u32;
+        for (cls, color) in [(0usize, FenceColor::Blue), (1, FenceColor::Red)] {
+            self.cands.clear();
+            self.parents.clear();
+            self.parents.push(Bbox {
+                x0: 0,
+                y0: 0,
+                x1: w,
+                y1: h,
             });
+            for li in 0..self.p.levels.len() {
+                let t = self.p.levels[li] as f32;
+                let base = id + 1;
+                self.children.clear();
+                for pi in 0..self.parents.len() {
+                    let bb = self.parents[pi];
+                    for y in bb.y0..bb.y1 {
+                        for x in bb.x0..bb.x1 {
+                            let i = y * w + x;
+                            if self.chroma[cls][i] <= t || self.stamp[i] >= base {
+                                continue;
+                            }
+                            id += 1;
+                            let blob = self.fill(cls, i, t, id, w, h);
+                            if blob.pixels < self.p.min_pixels {
+                                continue;
+                            }
+                            self.children.push(blob.bbox);
+                            if !blob.edge {
+                                self.consider(cls, t, id, &blob, w, h);
+                            }
+                        }
+                    }
+                }
+                std::mem::swap(&mut self.parents, &mut self.children);
+                if self.parents.is_empty() {
+                    break;
+                }
+            }
+            // stage 4: the best level of each place
+            self.cands.sort_by(|a, b| a.miss.total_cmp(&b.miss));
+            self.kept.clear();
+            for c in &self.cands {
+                if !self.kept.iter().any(|k| k.bbox.overlaps(&c.bbox)) {
+                    self.kept.push(*c);
+                }
+            }
+            for c in &self.kept {
+                out.push(self.measure(c, color, cam));
+            }
         }
         out.sort_by(|a, b| a.distance.total_cmp(&b.distance));
+    }
+
+    /// Stage 3: the component of pixels above `t` from `start`, stamped `id`.
+    fn fill(&mut self, cls: usize, start: usize, t: f32, id: u32, w: usize, h: usize) -> Blob {
+        let mut blob = Blob {
+            bbox: Bbox {
+                x0: usize::MAX,
+                y0: usize::MAX,
+                x1: 0,
+                y1: 0,
+            },
+            pixels: 0,
+            edge: false,
+            a: [f64::INFINITY, f64::NEG_INFINITY],
+            b: [f64::INFINITY, f64::NEG_INFINITY],
+            chroma_sum: 0.0,
+        };
+        let c = &self.chroma[cls];
+        self.stack.clear();
+        self.stack.push(start);
+        self.stamp[start] = id;
+        while let Some(i) = self.stack.pop() {
+            let (x, y) = (i % w, i / w);
+            let [a, b] = self.rolled[i];
+            blob.pixels += 1;
+            blob.chroma_sum += c[i] as f64;
+            blob.a = [blob.a[0].min(a as f64), blob.a[1].max(a as f64)];
+            blob.b = [blob.b[0].min(b as f64), blob.b[1].max(b as f64)];
+            blob.bbox.x0 = blob.bbox.x0.min(x);
+            blob.bbox.y0 = blob.bbox.y0.min(y);
+            blob.bbox.x1 = blob.bbox.x1.max(x + 1);
+            blob.bbox.y1 = blob.bbox.y1.max(y + 1);
+            blob.edge |= x == 0 || y == 0 || x + 1 == w || y + 1 == h;
+            let mut push = |j: usize| {
+                if c[j] > t && self.stamp[j] != id {
+                    self.stamp[j] = id;
+                    self.stack.push(j);
+                }
+            };
+            if x > 0 {
+                push(i - 1);
+            }
+            if x + 1 < w {
+                push(i + 1);
+            }
+            if y > 0 {
+                push(i - w);
+            }
+            if y + 1 < h {
+                push(i + w);
+            }
+        }
+        blob
+    }
+
+    /// Stages 4 and 5: keeps the component `id` as a candidate if it stands out of the ring
+    /// around it and is fence-shaped.
+    fn consider(&mut self, cls: usize, t: f32, id: u32, blob: &Blob, w: usize, h: usize) {
+        let p = &self.p;
+        let extent = blob.a[1] - blob.a[0] + 1.0;
+        // the rows (turned back by the roll) that carry the panel: at least half as wide as
+        // the widest; the poles above and below the panel are not among them
+        let b0 = blob.b[0].floor();
+        let nrows = ((blob.b[1].floor() - b0) as usize + 1).min(self.rows.len());
+        self.rows[..nrows].iter_mut().for_each(|r| *r = 0);
+        let (bb, c) = (blob.bbox, &self.chroma[cls]);
+        let (mut ring, mut ring_n) = (0f64, 0usize);
+        let m = 2;
+        for y in bb.y0.saturating_sub(m)..(bb.y1 + m).min(h) {
+            for x in bb.x0.saturating_sub(m)..(bb.x1 + m).min(w) {
+                let i = y * w + x;
+                if self.stamp[i] == id {
+                    let r = ((self.rolled[i][1] as f64).floor() - b0) as usize;
+                    if let Some(row) = self.rows.get_mut(r) {
+                        *row += 1;
+                    }
+                } else {
+                    ring += c[i].max(-1.0) as f64;
+                    ring_n += 1;
+                }
+            }
+        }
+        let rows = &self.rows[..nrows];
+        let widest = rows.iter().copied().max().unwrap_or(0);
+        let (mut full_px, mut full_rows) = (0u32, 0u32);
+        for &r in rows {
+            if 2 * r >= widest {
+                full_px += r;
+                full_rows += 1;
+            }
+        }
+        // the panel: as wide as its rows on average, as high as the rows that carry it
+        let width = full_px as f64 / full_rows.max(1) as f64;
+        let height = (full_rows as f64).max(1.0);
+        let aspect = width / height;
+        if !(p.aspect[0]..=p.aspect[1]).contains(&aspect) {
+            return;
+        }
+        // a fence is a filled rectangle, a tree or a figure is not
+        let fill = width / extent;
+        if fill < p.min_fill {
+            return;
+        }
+        let inside = blob.chroma_sum / blob.pixels as f64;
+        let around = if ring_n > 0 {
+            ring / ring_n as f64
+        } else {
+            0.0
+        };
+        if inside - around < p.min_contrast {
+            return;
+        }
+        let half = 0.5 * (inside + around);
+        if t as f64 > half + 0.1 {
+            return;
+        }
+        self.cands.push(Candidate {
+            miss: (t as f64 - half).abs(),
+            bbox: bb,
+            pixels: blob.pixels,
+            a: blob.a,
+            b_max: blob.b[1],
+            size: [width, height],
+            contrast: [around, inside],
+            cls,
+        });
+    }
+
+    /// The panel's size refined below the pixel and below the ladder's step: each pixel near
+    /// the blob counts by how far its chromaticity goes from the ring's to the blob's (a pixel
+    /// half covered by the panel counts a half), and the rectangle is scaled to that area.
+    fn refine(&self, c: &Candidate) -> [f64; 2] {
+        let [around, inside] = c.contrast;
+        let span = (inside - around).max(1e-6);
+        let (w, h) = (
+            self.rolled.len() / self.chroma_rows.max(1),
+            self.chroma_rows,
+        );
+        let m = 2;
+        let mut area = 0.0;
+        for y in c.bbox.y0.saturating_sub(m)..(c.bbox.y1 + m).min(h) {
+            for x in c.bbox.x0.saturating_sub(m)..(c.bbox.x1 + m).min(w) {
+                let v = self.chroma[c.cls][y * w + x] as f64;
+                area += ((v - around) / span).clamp(0.0, 1.0);
+            }
+        }
+        let scale = (area / c.pixels as f64).sqrt().clamp(0.5, 2.0);
+        [c.size[0] * scale, c.size[1] * scale]
+    }
+
+    /// Stage 6: bearing and distance of a kept candidate.
+    fn measure(&self, c: &Candidate, color: FenceColor, cam: &Camera) -> Detection {
+        let (sr, cr) = cam.pose.roll.sin_cos();
+        let [cx, cy] = cam.centre;
+        let [width, height] = self.refine(c);
+        let (ma, mb) = (0.5 * (c.a[0] + c.a[1]), c.b_max + 0.5 - 0.5 * height);
+        // back to image coordinates
+        let (u, v) = (cr * ma + sr * mb + cx, -sr * ma + cr * mb + cy);
+        let ray = cam.ray(u, v);
+        let az = ray[1].atan2(ray[0]);
+        let bearing = wrap(az - cam.pose.heading);
+        // from the width: the fence faces uphill (its normal is x), so seen from azimuth az its
+        // width shrinks by |cos az|; depth along the optical axis from the pinhole, then along
+        // the ray
+        let depth = cam.focal * self.p.fence[0] * az.cos().abs().max(0.2)
+            / (width * self.p.width_correction);
+        let xn = (u - cx) / cam.focal;
+        let by_width = depth * (1.0 + xn * xn).sqrt();
+        // from the height: the panel is upright, so the tangents of the angles below the
+        // horizontal of its top and bottom edges differ by its height over its horizontal
+        // distance, whatever the camera's pitch, roll and the fence's yaw
+        let below = |db: f64| {
+            let (a, b) = (ma, mb + db);
+            let r = cam.ray(cr * a + sr * b + cx, -sr * a + cr * b + cy);
+            -r[2] / r[0].hypot(r[1]).max(1e-9)
+        };
+        let spread = below(0.5 * height) - below(-0.5 * height);
+        let by_height = if spread > 1e-6 {
+            self.p.fence[1] / spread
+        } else {
+            by_width
+        };
+        // each weighed by its pixel error (half a pixel on each edge) and the width also by
+        // the fence's unknown yaw (`yaw_deg`)
+        let ew = (0.5 / width).powi(2) + (self.p.yaw_deg.to_radians() * az.tan().abs()).powi(2);
+        let eh = (0.5 / height).powi(2);
+        let distance = (by_width / ew + by_height / eh) / (1.0 / ew + 1.0 / eh);
+        let corner = |da: f64, db: f64| {
+            let (a, b) = (ma + da, mb + db);
+            [cr * a + sr * b + cx, -sr * a + cr * b + cy]
+        };
+        let (hw, hh) = (0.5 * width, 0.5 * height);
+        Detection {
+            color,
+            pixels: c.pixels,
+            centre: [u, v],
+            corners: [
+                corner(-hw, -hh),
+                corner(hw, -hh),
+                corner(hw, hh),
+                corner(-hw, hh),
+            ],
+            angle: -cam.pose.roll,
+            bearing,
+            distance,
+        }
     }
 }
 

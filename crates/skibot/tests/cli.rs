@@ -389,23 +389,31 @@ fn vision_renders_frames_and_detects_fences_in_them() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("render.ground_cell_m"));
 }
 
-/// The independent image set in the repository (`assets/vision-set`, rendered by Blender's
-/// Cycles with `tools/vision_set/render_set.py`): it is in the layout `vision eval --images`
-/// reads, and scoring it gives the figures recorded in docs/vision-set.md. The floors below are
-/// regression guards under the measured values (detection 0.37, false detections 0.14 per
-/// frame), not targets.
+/// The independent image sets in the repository (rendered by Blender's Cycles with
+/// `tools/vision_set/render_set.py`: `assets/vision-set`, seed 7, the part the detector was
+/// tuned on, and `assets/vision-set-holdout`, seed 11, held out): they are in the layout
+/// `vision eval --images` reads, and scoring them gives the figures recorded in
+/// docs/vision-set.md. The floors below are regression guards under the measured values
+/// (detection 0.95 on both, false detections 0.47 and 0.39 per frame, distance error 9 % and
+/// 10 %), not the targets.
 #[test]
-fn the_independent_image_set_is_scored() {
-    let set = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/vision-set");
-    let o = skibot(&["vision", "eval", "--images", set]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    println!("{r}");
-    assert_eq!(r["frames"], 180);
-    assert!(r["visible_within_15m"].as_u64().unwrap() > 400);
-    // the ground truth's conventions agree with the detector's: found fences lie within a
-    // fraction of a degree of their labelled bearing
-    assert!(r["bearing_error_deg"][0].as_f64().unwrap() < 0.2, "{r}");
-    assert!(r["detection_rate"].as_f64().unwrap() >= 0.3, "{r}");
-    assert!(r["false_per_frame"].as_f64().unwrap() <= 0.2, "{r}");
+fn the_independent_image_sets_are_scored() {
+    for (dir, frames) in [("vision-set", 180), ("vision-set-holdout", 200)] {
+        let set = format!("{}/../../assets/{dir}", env!("CARGO_MANIFEST_DIR"));
+        let o = skibot(&["vision", "eval", "--images", &set]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        println!("{dir}: {r}");
+        assert_eq!(r["frames"], frames);
+        assert!(r["visible_within_15m"].as_u64().unwrap() > 400);
+        // the ground truth's conventions agree with the detector's: found fences lie within a
+        // fraction of a degree of their labelled bearing
+        assert!(r["bearing_error_deg"][0].as_f64().unwrap() < 0.1, "{r}");
+        assert!(r["detection_rate"].as_f64().unwrap() >= 0.93, "{r}");
+        assert!(r["false_per_frame"].as_f64().unwrap() <= 0.6, "{r}");
+        assert!(
+            r["distance_error_median"][0].as_f64().unwrap() <= 0.15,
+            "{r}"
+        );
+    }
 }
