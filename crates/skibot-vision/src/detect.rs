@@ -139,8 +139,8 @@ pub struct Detector {
     /// The component that last took each pixel.
     stamp: Vec<u32>,
     stack: Vec<usize>,
-    /// Each pixel's coordinates in the image turned back by the roll.
-    rolled: Vec<[f32; 2]>,
+    /// Sine and cosine of the camera's roll and the principal point, px.
+    roll: [f64; 4],
     /// Pixels per rolled row of the current component.
     rows: Vec<u32>,
     /// Components to search at the next level, and this level's.
@@ -148,8 +148,8 @@ pub struct Detector {
     children: Vec<Bbox>,
     cands: Vec<Candidate>,
     kept: Vec<Candidate>,
-    /// Image rows of the buffers.
-    chroma_rows: usize,
+    /// Image width and height of the buffers, px.
+    dims: (usize, usize),
 }
 
 /// sRGB to linear light, for each 8-bit value.
@@ -179,14 +179,23 @@ impl Detector {
     }
 
     /// Stage 1: the white reference, the median colour of the pixels at or above the
-    /// `white_quantile` of brightness, in linear light.
+    /// `white_quantile` of brightness, in linear light (from every other pixel of every other
+    /// row: a quarter of the image tells the snow's colour as well as all of it).
     fn white(&self, img: &Image) -> [f32; 3] {
+        let (w, h) = (img.width, img.height);
+        let sample = || {
+            (0..h)
+                .step_by(2)
+                .flat_map(move |y| (0..w).step_by(2).map(move |x| y * w + x))
+        };
         let mut bright = [0u32; 766];
-        for px in &img.rgb {
+        let mut n = 0u64;
+        for i in sample() {
+            let px = img.rgb[i];
             bright[px[0] as usize + px[1] as usize + px[2] as usize] += 1;
+            n += 1;
         }
-        let n = img.rgb.len() as f64;
-        let want = (self.p.white_quantile.clamp(0.0, 1.0) * n) as u64;
+        let want = (self.p.white_quantile.clamp(0.0, 1.0) * n as f64) as u64;
         let (mut acc, mut cut) = (0u64, 765usize);
         for (s, c) in bright.iter().enumerate() {
             acc += *c as u64;
@@ -197,7 +206,8 @@ impl Detector {
         }
         let mut hist = [[0u32; 256]; 3];
         let mut count = 0u64;
-        for px in &img.rgb {
+        for i in sample() {
+            let px = img.rgb[i];
             if px[0] as usize + px[1] as usize + px[2] as usize >= cut {
                 for k in 0..3 {
                     hist[k][px[k] as usize] += 1;
@@ -232,17 +242,21 @@ impl Detector {
             c.resize(n, 0.0);
         }
         let [blue, red] = &mut self.chroma;
+        // one table per channel with the white balance in it, so each pixel is three look-ups
+        let mut t = [[0f32; 256]; 3];
+        for (k, tk) in t.iter_mut().enumerate() {
+            for (v, x) in tk.iter_mut().enumerate() {
+                *x = lin[v] * g[k];
+            }
+        }
         for ((px, cb), cr) in img.rgb.iter().zip(blue.iter_mut()).zip(red.iter_mut()) {
-            let r = lin[px[0] as usize] * g[0];
-            let gg = lin[px[1] as usize] * g[1];
-            let b = lin[px[2] as usize] * g[2];
-            let s = r + gg + b + 1e-4;
-            *cb = (b - r.max(gg)) / s;
-            *cr = if gg - b < orange * s {
-                (r - gg.max(b)) / s
-            } else {
-                -1.0
-            };
+            let r = t[0][px[0] as usize];
+            let gg = t[1][px[1] as usize];
+            let b = t[2][px[2] as usize];
+            let inv = 1.0 / (r + gg + b + 1e-4);
+            *cb = (b - r.max(gg)) * inv;
+            let red_c = (r - gg.max(b)) * inv;
+            *cr = if (gg - b) * inv < orange { red_c } else { -1.0 };
         }
     }
 
@@ -255,7 +269,7 @@ impl Detector {
             return;
         }
         self.chromaticity(img);
-        self.chroma_rows = h;
+        self.dims = (w, h);
         self.stamp.clear();
         self.stamp.resize(n, 0);
         // room for a blob as large as the image: no allocation once the buffers have grown
@@ -264,12 +278,7 @@ impl Detector {
         }
         let (sr, cr) = cam.pose.roll.sin_cos();
         let [cx, cy] = cam.centre;
-        self.rolled.resize(n, [0.0; 2]);
-        for (i, r) in self.rolled.iter_mut().enumerate() {
-            let (u, v) = ((i % w) as f64 + 0.5 - cx, (i / w) as f64 + 0.5 - cy);
-            // the image rolls opposite to the camera: turn back by the roll
-            *r = [(cr * u - sr * v) as f32, (sr * u + cr * v) as f32];
-        }
+        self.roll = [sr, cr, cx, cy];
         self.rows.resize(w + h + 4, 0);
         // at most this many disjoint blobs of `min_pixels` per level: grown once, no
         // allocation afterwards
@@ -297,9 +306,17 @@ impl Detector {
                 for pi in 0..self.parents.len() {
                     let bb = self.parents[pi];
                     for y in bb.y0..bb.y1 {
-                        for x in bb.x0..bb.x1 {
+                        let mut x = bb.x0;
+                        while x < bb.x1 {
+                            // the next pixel above the level in this row of the parent
+                            let row = &self.chroma[cls][y * w + x..y * w + bb.x1];
+                            let Some(k) = row.iter().position(|&v| v > t) else {
+                                break;
+                            };
+                            x += k;
                             let i = y * w + x;
-                            if self.chroma[cls][i] <= t || self.stamp[i] >= base {
+                            x += 1;
+                            if self.stamp[i] >= base {
                                 continue;
                             }
                             id += 1;
@@ -334,6 +351,15 @@ impl Detector {
         out.sort_by(|a, b| a.distance.total_cmp(&b.distance));
     }
 
+    /// Pixel `(x, y)`'s centre in the image turned back by the camera's roll (the image rolls
+    /// opposite to the camera), from the principal point, px.
+    #[inline(always)]
+    fn turn(&self, x: usize, y: usize) -> (f64, f64) {
+        let [sr, cr, cx, cy] = self.roll;
+        let (u, v) = (x as f64 + 0.5 - cx, y as f64 + 0.5 - cy);
+        (cr * u - sr * v, sr * u + cr * v)
+    }
+
     /// Stage 3: the component of pixels above `t` from `start`, stamped `id`.
     fn fill(&mut self, cls: usize, start: usize, t: f32, id: u32, w: usize, h: usize) -> Blob {
         let mut blob = Blob {
@@ -355,11 +381,11 @@ impl Detector {
         self.stamp[start] = id;
         while let Some(i) = self.stack.pop() {
             let (x, y) = (i % w, i / w);
-            let [a, b] = self.rolled[i];
+            let (a, b) = self.turn(x, y);
             blob.pixels += 1;
             blob.chroma_sum += c[i] as f64;
-            blob.a = [blob.a[0].min(a as f64), blob.a[1].max(a as f64)];
-            blob.b = [blob.b[0].min(b as f64), blob.b[1].max(b as f64)];
+            blob.a = [blob.a[0].min(a), blob.a[1].max(a)];
+            blob.b = [blob.b[0].min(b), blob.b[1].max(b)];
             blob.bbox.x0 = blob.bbox.x0.min(x);
             blob.bbox.y0 = blob.bbox.y0.min(y);
             blob.bbox.x1 = blob.bbox.x1.max(x + 1);
@@ -404,7 +430,7 @@ impl Detector {
             for x in bb.x0.saturating_sub(m)..(bb.x1 + m).min(w) {
                 let i = y * w + x;
                 if self.stamp[i] == id {
-                    let r = ((self.rolled[i][1] as f64).floor() - b0) as usize;
+                    let r = (self.turn(x, y).1.floor() - b0) as usize;
                     if let Some(row) = self.rows.get_mut(r) {
                         *row += 1;
                     }
@@ -466,10 +492,7 @@ impl Detector {
     fn refine(&self, c: &Candidate) -> [f64; 2] {
         let [around, inside] = c.contrast;
         let span = (inside - around).max(1e-6);
-        let (w, h) = (
-            self.rolled.len() / self.chroma_rows.max(1),
-            self.chroma_rows,
-        );
+        let (w, h) = self.dims;
         let m = 2;
         let mut area = 0.0;
         for y in c.bbox.y0.saturating_sub(m)..(c.bbox.y1 + m).min(h) {
