@@ -38,6 +38,8 @@ struct SweepSummary {
     max_zmp_deviation_ratio_max: f64,
     time_vs_optimal_mean: Option<f64>,
     time_vs_optimal_max: Option<f64>,
+    /// Mean share of each run with the target lost (navigation only).
+    target_lost_fraction_mean: Option<f64>,
     invalid: u64,
 }
 
@@ -133,10 +135,12 @@ pub(crate) fn sweep(
         max_zmp_deviation_ratio_max: 0.0,
         time_vs_optimal_mean: None,
         time_vs_optimal_max: None,
+        target_lost_fraction_mean: None,
         invalid: 0,
     };
     let (mut feasible_ok, mut valid) = (0u64, 0u64);
     let mut vs_optimal = (0.0, 0u64);
+    let mut lost = (0.0, 0u64);
     for r in &rows {
         match &r.summary {
             Some(s) => {
@@ -170,6 +174,10 @@ pub(crate) fn sweep(
                     n.time_vs_optimal_max = Some(n.time_vs_optimal_max.map_or(r, |m| m.max(r)));
                 }
                 n.time_beyond_half_fraction_mean += s.time_beyond_half_fraction;
+                if let Some(l) = s.target_lost_fraction {
+                    lost.0 += l;
+                    lost.1 += 1;
+                }
                 if clearance.is_finite() {
                     n.min_clearance_m = Some(
                         n.min_clearance_m
@@ -223,6 +231,7 @@ pub(crate) fn sweep(
     n.max_zmp_deviation_ratio_mean /= v;
     n.time_beyond_half_fraction_mean /= v;
     n.time_vs_optimal_mean = (vs_optimal.1 > 0).then(|| vs_optimal.0 / vs_optimal.1 as f64);
+    n.target_lost_fraction_mean = (lost.1 > 0).then(|| lost.0 / lost.1 as f64);
     let json = serde_json::to_string_pretty(&n)?;
     std::fs::write(out.join("sweep.json"), format!("{json}\n"))?;
     println!("{json}");
