@@ -20,6 +20,7 @@
 //! 6. motor velocity commands for the motion controllers.
 
 use serde::{Deserialize, Serialize};
+use skibot_model::bound;
 use skibot_model::zmp::{self, Stance, StanceWrench, TorsoAt};
 use skibot_model::{Checker, RobotModel, Vec2};
 use skibot_msgs::{mode, LowerCommand, LowerState, MotorCommand, SensorFrame};
@@ -625,7 +626,8 @@ impl LowLevelController {
         let mut flags = 0u8;
         // desired inclination from the desired radius
         let lc_des = cmd.stance_height;
-        let reach = self.model.max_inclination(lc_des.clamp(
+        let reach = self.model.max_inclination(bound(
+            lc_des,
             self.model.params.min_extension(),
             self.model.params.max_extension(),
         ));
@@ -642,7 +644,7 @@ impl LowLevelController {
         self.started = true;
         self.tick += 1;
         let theta_lim = if p.stability {
-            let t = theta_cmd.clamp(self.margin[0], self.margin[1]);
+            let t = bound(theta_cmd, self.margin[0], self.margin[1]);
             if t != theta_cmd {
                 flags |= mode::MARGIN_LIMITED;
             }
@@ -656,7 +658,7 @@ impl LowLevelController {
         let theta_lim = if self.tick == 1 {
             theta_lim
         } else {
-            theta_lim.clamp(self.theta_ref - slew, self.theta_ref + slew)
+            bound(theta_lim, self.theta_ref - slew, self.theta_ref + slew)
         };
         self.theta_ref = theta_lim;
         // 3. decision control: the PD acceleration, saturated so that the dynamic ZMP (with the
@@ -689,15 +691,15 @@ impl LowLevelController {
         // capped at sqrt(2 a_brake |e|)
         let err = theta_lim - theta;
         let brake = if err > 0.0 { -bounds[0] } else { bounds[1] };
-        let brake = (p.brake_fraction * brake).clamp(0.5, p.max_inclination_accel);
+        let brake = bound(p.brake_fraction * brake, 0.5, p.max_inclination_accel);
         let rate_des = err.signum()
             * (p.kp_inclination / p.kd_inclination.max(1e-9) * err.abs())
                 .min((2.0 * brake * err.abs()).sqrt());
         let pd = p.kd_inclination * (rate_des - self.theta_rate);
         // smooth (jerk-limited) first, then saturated: the ZMP bound always wins
         let dj = p.max_inclination_jerk * dt;
-        let smooth = pd.clamp(self.theta_accel - dj, self.theta_accel + dj);
-        let thdd = smooth.clamp(bounds[0], bounds[1]);
+        let smooth = bound(pd, self.theta_accel - dj, self.theta_accel + dj);
+        let thdd = bound(smooth, bounds[0], bounds[1]);
         if thdd != pd {
             flags |= mode::ACCEL_SATURATED;
         }
@@ -711,9 +713,15 @@ impl LowLevelController {
             * (1.0 - (lc / (2.0 * legs.segment)).powi(2)).max(0.0).sqrt();
         let theta_rate_max = e_rate_max / (0.5 * legs.ski_distance);
         let band = p.rate_command_band;
-        self.theta_rate_cmd = (self.theta_rate_cmd + thdd * dt)
-            .clamp(self.theta_rate - band, self.theta_rate + band)
-            .clamp(-theta_rate_max, theta_rate_max);
+        self.theta_rate_cmd = bound(
+            bound(
+                self.theta_rate_cmd + thdd * dt,
+                self.theta_rate - band,
+                self.theta_rate + band,
+            ),
+            -theta_rate_max,
+            theta_rate_max,
+        );
         // 4. torso: the stability index with the desired acceleration decides
         let field = self.field(theta);
         let reach = self.torso_reach();
@@ -746,7 +754,7 @@ impl LowLevelController {
                 let lim = (p.torso_zmp_fraction * b_sr).max(still.abs());
                 let a = (-lim - still) / slope;
                 let b = (lim - still) / slope;
-                q3dd_pd = q3dd_pd.clamp(a.min(b), a.max(b));
+                q3dd_pd = bound(q3dd_pd, a.min(b), a.max(b));
             }
         }
         let (dev_a, _) = self.dynamic_zmp(&sw, thdd, q3dd_pd);
@@ -760,10 +768,10 @@ impl LowLevelController {
             // the torso's acceleration brings the ZMP back inside the region where Phi >= 0.75
             // (bounded, so the torso's reaction does not run away)
             flags |= mode::TORSO_STABILIZING;
-            let fix = -(dev_a - dev_a.clamp(-back, back)) / s3;
-            q3dd += fix.clamp(-p.torso_stabilizing_accel, p.torso_stabilizing_accel);
+            let fix = -(dev_a - bound(dev_a, -back, back)) / s3;
+            q3dd += bound(fix, -p.torso_stabilizing_accel, p.torso_stabilizing_accel);
         }
-        let q3dd = q3dd.clamp(-p.torso_accel_limit, p.torso_accel_limit);
+        let q3dd = bound(q3dd, -p.torso_accel_limit, p.torso_accel_limit);
         self.q3_accel = q3dd;
         // the model ZMP of what is commanded (eqs. 14-15, without the observer's correction)
         let (dev_cmd, f_total) = self.dynamic_zmp(&sw, thdd, q3dd);
@@ -777,9 +785,15 @@ impl LowLevelController {
         };
         let (dev_fixed, _) = zmp::stance_zmp(&self.model.body, &legs, &fixed, self.field(theta));
         let torso_rate_max = 0.9 * motor.no_load_speed() / motor.gear_ratio;
-        self.q3_rate_cmd = (self.q3_rate_cmd + q3dd * dt)
-            .clamp(self.q3_rate - band, self.q3_rate + band)
-            .clamp(-torso_rate_max, torso_rate_max);
+        self.q3_rate_cmd = bound(
+            bound(
+                self.q3_rate_cmd + q3dd * dt,
+                self.q3_rate - band,
+                self.q3_rate + band,
+            ),
+            -torso_rate_max,
+            torso_rate_max,
+        );
         // keep the torso inside its limits
         if (q3 >= reach && self.q3_rate_cmd > 0.0) || (q3 <= -reach && self.q3_rate_cmd < 0.0) {
             self.q3_rate_cmd = 0.0;
@@ -792,7 +806,7 @@ impl LowLevelController {
         if p.compliance && p.enabled {
             for i in 0..2 {
                 let r = p.compliance_gain * dead_zone(est[i] - force[i], p.compliance_deadzone_n);
-                comp[i] = r.clamp(-p.compliance_rate_limit, p.compliance_rate_limit);
+                comp[i] = bound(r, -p.compliance_rate_limit, p.compliance_rate_limit);
             }
             // the common part (both legs yielding together to a shock) in full, the
             // differential part (which moves the inclination and the centre of pressure) weighted
@@ -813,7 +827,11 @@ impl LowLevelController {
         // pelvis's against the snow, and the difference is the robot tipping, not the snow)
         let both_loaded = force[0].min(force[1]) > p.level_min_load * weight;
         let level = if both_loaded {
-            (p.level_gain * self.snow_tilt_rate_hp).clamp(-p.level_rate_limit, p.level_rate_limit)
+            bound(
+                p.level_gain * self.snow_tilt_rate_hp,
+                -p.level_rate_limit,
+                p.level_rate_limit,
+            )
         } else {
             0.0
         };
@@ -839,7 +857,7 @@ impl LowLevelController {
             n * (self.q3_rate_cmd + p.servo_lead_s * q3dd),
         ];
         for w in &mut velocity {
-            *w = w.clamp(-w_max, w_max);
+            *w = bound(*w, -w_max, w_max);
         }
         let out = MotorCommand {
             velocity,

@@ -13,6 +13,7 @@
 //! come from a uniform effective acceleration field (gravity, centrifugal and frame terms of
 //! eq. 10) and from external point forces (the ski contacts).
 
+use crate::params::bound;
 use nalgebra::{Matrix6, Vector2, Vector6};
 
 use crate::params::{MotorParams, RobotParams};
@@ -109,7 +110,7 @@ const KNEE_STRAIGHT: f64 = 0.999_390_827_019_095_7;
 /// `(de/dq)^2 = 4 l^2 - e^2`, held at the straight-knee bound.
 fn knee_lever2(segment: f64, e: f64) -> f64 {
     let emax = KNEE_STRAIGHT * 2.0 * segment;
-    let e = e.clamp(-emax, emax);
+    let e = bound(e, -emax, emax);
     4.0 * segment * segment - e * e
 }
 

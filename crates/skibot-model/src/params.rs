@@ -470,3 +470,26 @@ impl Mismatch {
         (r, s, m)
     }
 }
+
+/// `x` kept within `[lo, hi]` without the panics of `f64::clamp` when the bounds come from
+/// parameters or measurements: bounds that cross give `hi`, a NaN bound is ignored, and a NaN
+/// `x` gives `lo` (or `hi` if `lo` is NaN).
+#[inline]
+pub fn bound(x: f64, lo: f64, hi: f64) -> f64 {
+    x.max(lo).min(hi)
+}
+
+#[cfg(test)]
+mod bound_tests {
+    use super::bound;
+
+    #[test]
+    fn bound_never_panics_and_agrees_with_clamp_when_clamp_would_not_panic() {
+        assert_eq!(bound(3.0, 0.5, 0.4), 0.4);
+        assert_eq!(bound(f64::NAN, -1.0, 1.0), -1.0);
+        assert_eq!(bound(0.3, f64::NAN, 1.0), 0.3);
+        for (x, lo, hi) in [(2.0, -1.0, 1.0), (-2.0, -1.0, 1.0), (0.2, -1.0, 1.0)] {
+            assert_eq!(bound(x, lo, hi), x.clamp(lo, hi));
+        }
+    }
+}

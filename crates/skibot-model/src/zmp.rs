@@ -8,6 +8,7 @@
 
 use crate::dynamics::{cross, dof, MultibodyModel, QVec, Vec2, Wrench, NQ};
 use crate::legs::LegGeometry;
+use crate::params::bound;
 
 /// Eq. (15): the ZMP on the line `z = 0` from the base wrench of the backward Newton-Euler pass:
 /// `y_ZMP = M_x / F_z`. `None` when the normal force does not push (`F_z <= 0`).
@@ -206,7 +207,7 @@ pub fn static_balance(
         TorsoAt::Angle(q3) => q3,
         TorsoAt::Optimal(limit) => {
             let ratio = (rest / arm).clamp(-1.0, 1.0);
-            (a0 + ratio.asin() - theta).clamp(-limit, limit)
+            bound(a0 + ratio.asin() - theta, -limit, limit)
         }
     };
     let moment = rest - arm * (theta + q3 - a0).sin();

@@ -16,6 +16,7 @@
 pub mod steering;
 
 use serde::{Deserialize, Serialize};
+use skibot_model::bound;
 use skibot_model::{Checker, RobotModel};
 use skibot_msgs::{FenceColor, GateObservation, LowerCommand, LowerState, Perception};
 
@@ -899,7 +900,7 @@ impl Navigator {
         };
         // never tighter than the margins allow
         let kmax = self.max_curvature(up, kappa.signum());
-        let kappa = kappa.clamp(-kmax, kmax);
+        let kappa = bound(kappa, -kmax, kmax);
         self.omega = kappa * v;
         detail.mode = self.mode;
         detail.heading_rate = self.omega;

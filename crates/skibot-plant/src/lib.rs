@@ -368,12 +368,12 @@ impl PlantModel {
             EdgeGrip::PerSki => {
                 for k in 0..2 {
                     let bound = cp.lateral_friction * truth.normal[k];
-                    truth.lateral[k] = hold[k].clamp(-bound, bound);
+                    truth.lateral[k] = skibot_model::bound(hold[k], -bound, bound);
                 }
             }
             EdgeGrip::Common if fn_sum > 0.0 => {
                 let bound = cp.lateral_friction * fn_sum;
-                let total = (hold[0] + hold[1]).clamp(-bound, bound);
+                let total = skibot_model::bound(hold[0] + hold[1], -bound, bound);
                 for k in 0..2 {
                     truth.lateral[k] = total * truth.normal[k] / fn_sum;
                 }
@@ -431,11 +431,15 @@ impl PlantModel {
         let kappa = if v2 > 0.01 {
             let cap = cp.lateral_friction * fn_sum / m;
             let gb = gmag * fr.b[2];
-            let k = carve.clamp((-cap - gb) / v2, ((cap - gb) / v2).max((-cap - gb) / v2));
+            let k = skibot_model::bound(
+                carve,
+                (-cap - gb) / v2,
+                ((cap - gb) / v2).max((-cap - gb) / v2),
+            );
             // (sliding sideways at a crawl turns the direction of travel fast, but never
             // tighter than a ski's length)
             let tightest = carve.abs().max(1.0 / self.robot.ski.length);
-            k.clamp(-tightest, tightest)
+            skibot_model::bound(k, -tightest, tightest)
         } else {
             carve
         };
@@ -660,7 +664,7 @@ impl Plant {
                 self.state.servo_integral[i] += err * h;
             }
             let tau = mp.servo_kp * err + mp.servo_ki * self.state.servo_integral[i];
-            out[i] = tau.clamp(env[0], env[1]);
+            out[i] = skibot_model::bound(tau, env[0], env[1]);
         }
         out
     }

@@ -2,6 +2,30 @@
 
 use std::path::Path;
 
+/// What an imported elevation grid may hold, checked before anything is allocated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridLimits {
+    /// Most nodes (`ncols x nrows`): 2.5e7, 100 MB of heights.
+    pub max_nodes: u64,
+    /// Cell size range, m.
+    pub cell_m: [f64; 2],
+    /// Longest side, m.
+    pub max_extent_m: f64,
+    /// Largest distance of the origin from zero, m.
+    pub max_origin_m: f64,
+    /// Largest height, m.
+    pub max_height_m: f64,
+}
+
+/// The limits of [`HeightGrid::parse_esri_ascii`].
+pub const GRID_LIMITS: GridLimits = GridLimits {
+    max_nodes: 25_000_000,
+    cell_m: [0.01, 100.0],
+    max_extent_m: 20_000.0,
+    max_origin_m: 1e7,
+    max_height_m: 10_000.0,
+};
+
 /// Heights on a regular grid: `z[row * ncols + col]` at `(x0 + col * cell, y0 + row * cell)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeightGrid {
@@ -128,15 +152,31 @@ impl HeightGrid {
     /// Parses an ESRI ASCII grid. The header gives `ncols`, `nrows`, `xllcorner` or `xllcenter`,
     /// `yllcorner` or `yllcenter`, `cellsize` and optionally `NODATA_value`; the data rows run from
     /// north (largest y) to south. Cell centres become grid nodes, so the cell size is honoured.
+    /// A UTF-8 byte-order mark and lines starting with `#` are skipped; a header given twice,
+    /// a centre origin mixed with a corner one, and sizes or heights beyond [`GRID_LIMITS`] are
+    /// refused before anything is allocated.
     pub fn parse_esri_ascii(text: &str, path: &str) -> Result<Self, GridError> {
         let err = |line: usize, reason: String| GridError::Format {
             path: path.to_string(),
             line,
             reason,
         };
-        let mut lines = text.lines().enumerate().peekable();
-        let (mut ncols, mut nrows, mut cell) = (None, None, None);
-        let (mut xll, mut yll, mut center) = (None, None, false);
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim_start().starts_with('#'))
+            .peekable();
+        let mut header: [Option<(f64, usize)>; 7] = [None; 7];
+        const KEYS: [&str; 7] = [
+            "ncols",
+            "nrows",
+            "xllcorner",
+            "yllcorner",
+            "xllcenter",
+            "yllcenter",
+            "cellsize",
+        ];
         let mut nodata = None;
         while let Some((i, line)) = lines.peek().copied() {
             let mut parts = line.split_whitespace();
@@ -153,33 +193,65 @@ impl HeightGrid {
             let num: f64 = value
                 .parse()
                 .map_err(|_| err(i + 1, format!("header `{key}` = `{value}` is not a number")))?;
-            match key.to_ascii_lowercase().as_str() {
-                "ncols" => ncols = Some(num),
-                "nrows" => nrows = Some(num),
-                "xllcorner" => xll = Some(num),
-                "yllcorner" => yll = Some(num),
-                "xllcenter" => {
-                    xll = Some(num);
-                    center = true;
+            if !num.is_finite() {
+                return Err(err(
+                    i + 1,
+                    format!("header `{key}` = `{value}` is not finite"),
+                ));
+            }
+            let lower = key.to_ascii_lowercase();
+            if lower == "nodata_value" {
+                if nodata.is_some() {
+                    return Err(err(i + 1, format!("header `{key}` is given twice")));
                 }
-                "yllcenter" => {
-                    yll = Some(num);
-                    center = true;
+                nodata = Some(num);
+            } else if let Some(k) = KEYS.iter().position(|k| *k == lower) {
+                if let Some((_, first)) = header[k] {
+                    return Err(err(
+                        i + 1,
+                        format!("header `{key}` is given twice (first on line {first})"),
+                    ));
                 }
-                "cellsize" => cell = Some(num),
-                "nodata_value" => nodata = Some(num),
-                other => return Err(err(i + 1, format!("unknown header `{other}`"))),
+                header[k] = Some((num, i + 1));
+            } else {
+                return Err(err(i + 1, format!("unknown header `{key}`")));
             }
             lines.next();
         }
-        let need = |v: Option<f64>, name: &str| {
-            v.ok_or_else(|| err(1, format!("header `{name}` is missing")))
+        let need = |k: usize, name: &str| {
+            header[k]
+                .map(|(v, _)| v)
+                .ok_or_else(|| err(1, format!("header `{name}` is missing")))
         };
-        let ncols = need(ncols, "ncols")?;
-        let nrows = need(nrows, "nrows")?;
-        let cell = need(cell, "cellsize")?;
-        let xll = need(xll, "xllcorner")?;
-        let yll = need(yll, "yllcorner")?;
+        let ncols = need(0, "ncols")?;
+        let nrows = need(1, "nrows")?;
+        let cell = need(6, "cellsize")?;
+        let center = match (header[2], header[3], header[4], header[5]) {
+            (Some(_), Some(_), None, None) => false,
+            (None, None, Some(_), Some(_)) => true,
+            (None, None, None, None) | (None, None, _, None) | (None, None, None, _) => {
+                return Err(err(
+                    1,
+                    "header `xllcorner` and `yllcorner` (or `xllcenter` and `yllcenter`) is missing"
+                        .into(),
+                ))
+            }
+            (Some(_), None, None, None) | (None, Some(_), None, None) => {
+                return Err(err(
+                    1,
+                    "header `xllcorner` and `yllcorner` must be given together".into(),
+                ))
+            }
+            _ => {
+                return Err(err(
+                    1,
+                    "a corner origin (`xllcorner`, `yllcorner`) mixed with a centre origin (`xllcenter`, `yllcenter`)".into(),
+                ))
+            }
+        };
+        let xll = header[if center { 4 } else { 2 }].map_or(0.0, |v| v.0);
+        let yll = header[if center { 5 } else { 3 }].map_or(0.0, |v| v.0);
+        let l = GRID_LIMITS;
         if ncols < 2.0 || nrows < 2.0 || ncols.fract() != 0.0 || nrows.fract() != 0.0 {
             return Err(err(
                 1,
@@ -188,11 +260,46 @@ impl HeightGrid {
                 ),
             ));
         }
-        if !(cell > 0.0 && cell.is_finite()) {
-            return Err(err(1, format!("cellsize must be positive, found {cell}")));
+        if ncols * nrows > l.max_nodes as f64 {
+            return Err(err(
+                1,
+                format!(
+                    "ncols x nrows = {ncols} x {nrows} is more than {} nodes",
+                    l.max_nodes
+                ),
+            ));
+        }
+        if !(cell >= l.cell_m[0] && cell <= l.cell_m[1]) {
+            return Err(err(
+                1,
+                format!(
+                    "cellsize must be between {} and {} m, found {cell}",
+                    l.cell_m[0], l.cell_m[1]
+                ),
+            ));
+        }
+        let span = (ncols.max(nrows) - 1.0) * cell;
+        if span > l.max_extent_m {
+            return Err(err(
+                1,
+                format!(
+                    "the grid spans {span} m ({ncols} x {nrows} cells of {cell} m), more than {} m",
+                    l.max_extent_m
+                ),
+            ));
+        }
+        if xll.abs() > l.max_origin_m || yll.abs() > l.max_origin_m {
+            return Err(err(
+                1,
+                format!(
+                    "the origin ({xll}, {yll}) is more than {} m from zero",
+                    l.max_origin_m
+                ),
+            ));
         }
         let (ncols, nrows) = (ncols as usize, nrows as usize);
-        let mut values = Vec::with_capacity(ncols * nrows);
+        let expected = ncols * nrows;
+        let mut values = Vec::with_capacity(expected);
         let mut last_line = 1;
         for (i, line) in lines {
             last_line = i + 1;
@@ -209,21 +316,36 @@ impl HeightGrid {
                         ),
                     ));
                 }
+                if v.abs() > l.max_height_m {
+                    return Err(err(
+                        i + 1,
+                        format!(
+                            "cell {} is {tok} m high, beyond +-{} m",
+                            values.len(),
+                            l.max_height_m
+                        ),
+                    ));
+                }
+                if values.len() == expected {
+                    return Err(err(
+                        i + 1,
+                        format!("more than the {expected} heights of {ncols} x {nrows}"),
+                    ));
+                }
                 values.push(v as f32);
             }
         }
-        if values.len() != ncols * nrows {
+        if values.len() != expected {
             return Err(err(
                 last_line,
                 format!(
-                    "expected {} heights ({ncols} x {nrows}), found {}",
-                    ncols * nrows,
+                    "expected {expected} heights ({ncols} x {nrows}), found {}",
                     values.len()
                 ),
             ));
         }
         // flip rows: file row 0 is the northernmost
-        let mut z = vec![0.0f32; ncols * nrows];
+        let mut z = vec![0.0f32; expected];
         for r in 0..nrows {
             let src = &values[(nrows - 1 - r) * ncols..(nrows - r) * ncols];
             z[r * ncols..(r + 1) * ncols].copy_from_slice(src);
@@ -332,5 +454,38 @@ mod tests {
         let e =
             HeightGrid::parse_esri_ascii(&ASC.replace("cellsize 2\n", ""), "t.asc").unwrap_err();
         assert!(e.to_string().contains("cellsize"), "{e}");
+    }
+
+    #[test]
+    fn headers_out_of_range_are_refused_before_allocating() {
+        for (from, to, says) in [
+            ("xllcorner 10", "xllcorner nan", "not finite"),
+            ("xllcorner 10", "xllcorner inf", "not finite"),
+            ("xllcorner 10", "xllcorner 1e300", "from zero"),
+            ("ncols 3", "ncols 10000000000", "nodes"),
+            ("ncols 3\nnrows 2", "ncols 1e9\nnrows 1e9", "nodes"),
+            ("cellsize 2", "cellsize 15000", "cellsize must be between"),
+            ("cellsize 2", "cellsize 0", "cellsize must be between"),
+            ("ncols 3", "ncols 3\nncols 3", "given twice"),
+            ("yllcorner 20", "yllcenter 20", "mixed"),
+            ("yllcorner 20\n", "", "together"),
+            ("4 5 6", "4 5 1e300", "beyond"),
+            ("4 5 6", "4 5 6 7", "more than the 6 heights"),
+        ] {
+            let text = ASC.replace(from, to);
+            let e = HeightGrid::parse_esri_ascii(&text, "t.asc").unwrap_err();
+            assert!(e.to_string().contains(says), "{to}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_byte_order_mark_and_comment_lines_are_skipped() {
+        let text = format!(
+            "\u{feff}# exported by a GIS\n{}",
+            ASC.replace("1 2 3", "# north row\n1 2 3")
+        );
+        let g = HeightGrid::parse_esri_ascii(&text, "t.asc").unwrap();
+        let plain = HeightGrid::parse_esri_ascii(ASC, "t.asc").unwrap();
+        assert_eq!(g, plain);
     }
 }

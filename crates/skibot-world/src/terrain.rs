@@ -55,9 +55,18 @@ impl TerrainParams {
         c.within(&f("slope_deg"), self.slope_deg, -45.0, 45.0);
         c.positive(&f("length_m"), self.length_m);
         c.positive(&f("width_m"), self.width_m);
-        c.non_negative(&f("bumps_rms_m"), self.bumps_rms_m);
+        // a ski run is at most a few kilometres long and its bumps a few decimetres high
+        c.within(&f("length_m"), self.length_m, 0.0, 20_000.0);
+        c.within(&f("width_m"), self.width_m, 0.0, 20_000.0);
+        c.within(&f("bumps_rms_m"), self.bumps_rms_m, 0.0, 2.0);
         c.positive(&f("bumps_min_wavelength_m"), self.bumps_min_wavelength_m);
         c.positive(&f("bumps_max_wavelength_m"), self.bumps_max_wavelength_m);
+        c.within(
+            &f("bumps_max_wavelength_m"),
+            self.bumps_max_wavelength_m,
+            0.0,
+            1000.0,
+        );
         c.positive(&f("bumps_cell_m"), self.bumps_cell_m);
         if self.bumps_max_wavelength_m < self.bumps_min_wavelength_m {
             c.fail(
@@ -77,15 +86,18 @@ impl TerrainParams {
             );
         }
         let cells = (self.length_m / self.bumps_cell_m) * (self.width_m / self.bumps_cell_m);
-        if cells.is_finite() && cells > 5e7 {
+        if self.bumps_cell_m > 0.0 && (cells.is_nan() || cells > MAX_BUMP_CELLS) {
             c.fail(
                 &f("bumps_cell_m"),
                 self.bumps_cell_m,
-                "gives more than 5e7 grid cells over the slope; use a coarser grid or a smaller slope",
+                "gives more than 5e7 grid cells over the slope (or is too fine to count them); use a coarser grid or a smaller slope",
             );
         }
     }
 }
+
+/// Most cells of the irregularities' grid (5e7, 200 MB).
+pub const MAX_BUMP_CELLS: f64 = 5e7;
 
 /// The smooth base surface.
 #[derive(Debug, Clone, PartialEq)]
@@ -116,6 +128,18 @@ pub enum TerrainError {
     /// The elevation grid could not be read.
     #[error("terrain.elevation_grid: {0}")]
     Grid(#[from] GridError),
+    /// The irregularities' grid over the slope would be too large.
+    #[error("terrain.bumps_cell_m = {cell}: {cells:.3e} cells over the slope's {width} x {length} m, more than {MAX_BUMP_CELLS:e}; use a coarser grid or a smaller slope")]
+    TooManyCells {
+        /// The cell, m.
+        cell: f64,
+        /// The cells it would take.
+        cells: f64,
+        /// The slope's extent, m.
+        length: f64,
+        /// The slope's width, m.
+        width: f64,
+    },
 }
 
 impl Terrain {
@@ -134,6 +158,18 @@ impl Terrain {
             let e = g.extent();
             (Base::Grid(g), e)
         };
+        if p.bumps_rms_m > 0.0 {
+            let (length, width) = (extent[1] - extent[0] + 4.0, extent[3] - extent[2] + 4.0);
+            let cells = (length / p.bumps_cell_m) * (width / p.bumps_cell_m);
+            if cells.is_nan() || cells > MAX_BUMP_CELLS {
+                return Err(TerrainError::TooManyCells {
+                    cell: p.bumps_cell_m,
+                    cells,
+                    length,
+                    width,
+                });
+            }
+        }
         let bumps = (p.bumps_rms_m > 0.0).then(|| bump_grid(p, extent, seed));
         Ok(Self {
             base,

@@ -70,8 +70,8 @@ enum Command {
         /// Run a built-in scenario instead.
         #[arg(long, conflicts_with = "scenario")]
         preset: Option<String>,
-        /// Number of seeds.
-        #[arg(long, default_value_t = 100)]
+        /// Number of seeds (1 to 1000000).
+        #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
         seeds: u64,
         /// First seed.
         #[arg(long, default_value_t = 1)]
@@ -671,7 +671,18 @@ fn write_png(path: &Path, img: &skibot_vision::Image) -> std::io::Result<()> {
     .map_err(|e| std::io::Error::other(format!("{}: {e}", path.display())))
 }
 
+/// A closed pipe ends the program quietly, as it does other command-line tools
+/// (`skibot sweep | head -1`): the default action of SIGPIPE, which Rust's runtime turns off.
+fn quiet_broken_pipe() {
+    #[cfg(unix)]
+    // SAFETY: setting a signal's disposition to its default, before any thread is started
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    quiet_broken_pipe();
     let cli = Cli::parse();
     let result: Result<std::result::Result<(), Invalid>> = match cli.command {
         Command::Run {

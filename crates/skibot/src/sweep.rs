@@ -80,6 +80,12 @@ pub(crate) fn sweep(
         Ok(v) => v,
         Err(e) => return Ok(Err(e)),
     };
+    if first.checked_add(count).is_none() {
+        return Ok(Err(Invalid(format!(
+            "--first {first} with --seeds {count} runs past the largest seed, {}",
+            u64::MAX
+        ))));
+    }
     // the first seed must be valid: report a bad scenario before spending any time
     let mut probe = base.clone();
     probe.seed = first;

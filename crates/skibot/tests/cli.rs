@@ -417,3 +417,82 @@ fn the_independent_image_sets_are_scored() {
         );
     }
 }
+
+/// Inputs that once crashed a run or a sweep (issue: nothing a user does crashes it): each now
+/// runs or is refused with the field named, exit code 2, never a panic (101).
+#[test]
+fn inputs_that_crashed_are_run_or_refused_by_name() {
+    let d = tmp("crashers");
+    // a valid but small inclination acceleration bound: runs
+    let run = d.join("run");
+    let o = skibot(&[
+        "run",
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+        "--no-log",
+        "--no-figures",
+        "--set",
+        "control.max_inclination_accel=0.4",
+        "--set",
+        "sim.duration_s=1.0",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // a bump grid too fine to count
+    let f = d.join("fine.toml");
+    std::fs::write(&f, "[terrain]\nbumps_cell_m = 1e-300\n").unwrap();
+    let o = skibot(&["scenario", "check", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("terrain.bumps_cell_m"));
+    // elevation grids with absurd headers
+    for (name, text, says) in [
+        (
+            "nan",
+            "ncols 3\nnrows 3\nxllcenter nan\nyllcenter 0\ncellsize 1\n1 2 3\n4 5 6\n7 8 9\n",
+            "not finite",
+        ),
+        (
+            "wide",
+            "ncols 10000000000\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2 3\n",
+            "nodes",
+        ),
+        (
+            "cell",
+            "ncols 3\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 15000\n1 2 3\n4 5 6\n7 8 9\n",
+            "cellsize",
+        ),
+    ] {
+        std::fs::write(d.join(format!("{name}.asc")), text).unwrap();
+        let f = d.join(format!("{name}.toml"));
+        std::fs::write(&f, format!("[terrain]\nelevation_grid = \"{name}.asc\"\n")).unwrap();
+        let o = skibot(&["scenario", "check", f.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        assert!(
+            err.contains("terrain.elevation_grid") && err.contains(says),
+            "{name}: {err}"
+        );
+    }
+    // sweep sizes out of range
+    for seeds in ["0", "4294967297"] {
+        let o = skibot(&[
+            "sweep",
+            "--seeds",
+            seeds,
+            "--out",
+            d.join("sw").to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "--seeds {seeds}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("--seeds"));
+    }
+    let o = skibot(&[
+        "sweep",
+        "--seeds",
+        "5",
+        "--first",
+        "18446744073709551614",
+        "--out",
+        d.join("sw").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
