@@ -98,6 +98,8 @@ pub struct Simulation {
     nav: NavDetail,
     vision: Option<Vision>,
     optimal: Option<optimal::OptimalLine>,
+    /// Set from outside (a signal handler) to stop [`Simulation::run`] at the next tick.
+    interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl Simulation {
@@ -175,8 +177,21 @@ impl Simulation {
             nav: NavDetail::default(),
             vision: s.renders().then(|| Vision::new(s, &plant.model.terrain)),
             optimal,
+            interrupt: None,
             plant,
         }
+    }
+
+    /// A flag that, once set, stops [`Simulation::run`] at the next tick with outcome
+    /// `interrupted` (the log flushed and the summary written up to the time reached).
+    pub fn set_interrupt(&mut self, flag: std::sync::Arc<std::sync::atomic::AtomicBool>) {
+        self.interrupt = Some(flag);
+    }
+
+    fn interrupted(&self) -> bool {
+        self.interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed))
     }
 
     /// Control tick length, s.
@@ -356,8 +371,15 @@ impl Simulation {
         let mut log = log;
         if let Some(w) = log.as_deref_mut() {
             log::write_header(w)?;
+            w.flush()?;
         }
+        // the log reaches the file at least every simulated second, at a row's end, so that a
+        // run killed outright leaves a readable log up to its last second
+        let flush_every = (1.0 / self.dt).round().max(1.0) as u64;
         let outcome = loop {
+            if self.interrupted() {
+                break Outcome::Interrupted;
+            }
             match self.step() {
                 Ok(_) => {}
                 Err(e) => {
@@ -368,6 +390,11 @@ impl Simulation {
             if self.tick.is_multiple_of(every) || self.tick == 1 {
                 if let Some(w) = log.as_deref_mut() {
                     log::write_row(w, &self.record)?;
+                }
+            }
+            if self.tick.is_multiple_of(flush_every) {
+                if let Some(w) = log.as_deref_mut() {
+                    w.flush()?;
                 }
             }
             if self.tick.is_multiple_of(250) {

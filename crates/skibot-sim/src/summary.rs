@@ -21,6 +21,8 @@ pub enum Outcome {
     Timeout,
     /// The simulation diverged (see `error`).
     Diverged,
+    /// Stopped by the user (SIGINT or SIGTERM) at `time_s`.
+    Interrupted,
 }
 
 /// One gate's result.

@@ -3,6 +3,8 @@
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, OnceLock};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -444,6 +446,7 @@ fn run(
     std::fs::write(out.join("scenario.toml"), s.to_toml())
         .with_context(|| format!("writing {}/scenario.toml", out.display()))?;
     let mut sim = Simulation::new(&s, terrain);
+    sim.set_interrupt(interrupt_flag());
     let bar = if quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -498,6 +501,14 @@ fn run(
         None if optimal_path.exists() => std::fs::remove_file(&optimal_path)
             .with_context(|| format!("removing {}", optimal_path.display()))?,
         None => {}
+    }
+    if summary.outcome == skibot_sim::Outcome::Interrupted {
+        eprintln!(
+            "interrupted at t = {:.3} s: summary.json says so and the log runs to that tick (written to {})",
+            summary.time_s,
+            out.display()
+        );
+        std::process::exit(INTERRUPTED.into());
     }
     if !no_log && !no_figures {
         let estimates: Vec<skibot_report::Mark> = sim
@@ -680,6 +691,27 @@ fn quiet_broken_pipe() {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
+
+/// The flag that SIGINT and SIGTERM set (registered once): runs and sweeps stop at the next
+/// tick, write what they have and say they were interrupted; a second signal ends the program
+/// at once.
+pub(crate) fn interrupt_flag() -> Arc<AtomicBool> {
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            // without the handlers the signals keep their default action: a run is then not
+            // summarised, but it still stops
+            let _ = signal_hook::flag::register_conditional_shutdown(sig, 130, flag.clone());
+            let _ = signal_hook::flag::register(sig, flag.clone());
+        }
+        flag
+    })
+    .clone()
+}
+
+/// The exit code of an interrupted run or sweep (128 + SIGINT, as shells report it).
+pub(crate) const INTERRUPTED: u8 = 130;
 
 fn main() -> ExitCode {
     quiet_broken_pipe();

@@ -2,6 +2,8 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use rayon::prelude::*;
@@ -21,6 +23,8 @@ struct Row {
 struct SweepSummary {
     scenario: String,
     runs: u64,
+    /// Stopped by SIGINT or SIGTERM: `runs` counts the runs made (the last ones `interrupted`).
+    interrupted: bool,
     first_seed: u64,
     finished: u64,
     fell: u64,
@@ -43,27 +47,32 @@ struct SweepSummary {
     invalid: u64,
 }
 
-fn one(base: &Scenario, dir: &Path, name: &str, seed: u64) -> Row {
+fn one(base: &Scenario, dir: &Path, name: &str, seed: u64, stop: &Arc<AtomicBool>) -> Row {
     let mut s = base.clone();
     s.seed = seed;
     s.resolve();
-    match s.validate(dir, name) {
-        Ok(terrain) => match Simulation::new(&s, terrain).run::<std::fs::File>(None, |_| {}) {
-            Ok(summary) => Row {
-                seed,
-                summary: Some(summary),
-                error: None,
-            },
-            Err(e) => Row {
+    let terrain = match s.validate(dir, name) {
+        Ok(t) => t,
+        Err(e) => {
+            return Row {
                 seed,
                 summary: None,
-                error: Some(e.to_string()),
-            },
+                error: Some(report(&e).0),
+            }
+        }
+    };
+    let mut sim = Simulation::new(&s, terrain);
+    sim.set_interrupt(stop.clone());
+    match sim.run::<std::fs::File>(None, |_| {}) {
+        Ok(summary) => Row {
+            seed,
+            summary: Some(summary),
+            error: None,
         },
         Err(e) => Row {
             seed,
             summary: None,
-            error: Some(report(&e).0),
+            error: Some(e.to_string()),
         },
     }
 }
@@ -106,14 +115,21 @@ pub(crate) fn sweep(
         b
     };
     let started = std::time::Instant::now();
+    let stop = crate::interrupt_flag();
+    // runs not started when the sweep is interrupted are left out; those under way stop with
+    // outcome `interrupted`
     let rows: Vec<Row> = (first..first + count)
         .into_par_iter()
-        .map(|seed| {
-            let r = one(&base, &dir, &name, seed);
+        .filter_map(|seed| {
+            if stop.load(Ordering::Relaxed) {
+                return None;
+            }
+            let r = one(&base, &dir, &name, seed, &stop);
             bar.inc(1);
-            r
+            Some(r)
         })
         .collect();
+    let interrupted = stop.load(Ordering::Relaxed);
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
     let path = out.join("runs.csv");
@@ -123,7 +139,8 @@ pub(crate) fn sweep(
     writeln!(w, "seed,outcome,gates_passed,gates_total,course_feasible,time_s,distance_m,max_speed_mps,max_zmp_deviation_ratio,model_max_zmp_deviation_ratio,time_beyond_half_fraction,min_clearance_m,max_ski_force_n,optimal_time_s,time_vs_optimal,error")?;
     let mut n = SweepSummary {
         scenario: base.name.clone(),
-        runs: count,
+        runs: rows.len() as u64,
+        interrupted,
         first_seed: first,
         finished: 0,
         fell: 0,
@@ -228,7 +245,7 @@ pub(crate) fn sweep(
     }
     w.flush()?;
     let v = valid.max(1) as f64;
-    n.success_rate = n.finished as f64 / count.max(1) as f64;
+    n.success_rate = n.finished as f64 / (rows.len() as u64).max(1) as f64;
     n.feasible_success_rate =
         (n.feasible_runs > 0).then(|| feasible_ok as f64 / n.feasible_runs as f64);
     n.gates_passed_mean /= v;
@@ -242,9 +259,14 @@ pub(crate) fn sweep(
     std::fs::write(out.join("sweep.json"), format!("{json}\n"))?;
     println!("{json}");
     eprintln!(
-        "{count} runs in {wall:.1} s on {} threads (written to {})",
+        "{} runs in {wall:.1} s on {} threads (written to {})",
+        rows.len(),
         rayon::current_num_threads(),
         out.display()
     );
+    if interrupted {
+        eprintln!("interrupted: {} of {count} runs made", rows.len());
+        std::process::exit(crate::INTERRUPTED.into());
+    }
     Ok(Ok(()))
 }

@@ -496,3 +496,55 @@ fn inputs_that_crashed_are_run_or_refused_by_name() {
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// SIGINT during a run: it stops at the tick, exits 130, and leaves a summary that says
+/// `interrupted` with the time reached, and a log whose every row is complete.
+#[cfg(unix)]
+#[test]
+fn an_interrupted_run_says_so_and_keeps_its_log() {
+    let d = tmp("interrupt");
+    let out = d.join("run");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_skibot"))
+        .args([
+            "run",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--no-figures",
+            "--set",
+            "sim.duration_s=600.0",
+            "--set",
+            "course.finish_x_m=5000.0",
+            "--set",
+            "terrain.length_m=6000.0",
+        ])
+        .spawn()
+        .unwrap();
+    // wait until the run has written its first simulated second
+    let log = out.join("log.csv");
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(&log).map_or(0, |t| t.lines().count()) < 20 {
+        assert!(started.elapsed().as_secs() < 120, "no log after 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    // SAFETY: sending a signal to our own child process
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGINT);
+    }
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["outcome"], "interrupted");
+    let t = summary["time_s"].as_f64().unwrap();
+    assert!(t > 0.0 && t < 600.0, "{t}");
+    let text = std::fs::read_to_string(&log).unwrap();
+    let mut lines = text.lines();
+    let columns = lines.next().unwrap().split(',').count();
+    let mut last = 0.0;
+    for l in lines {
+        assert_eq!(l.split(',').count(), columns, "a cut row: {l}");
+        last = l.split(',').next().unwrap().parse::<f64>().unwrap();
+    }
+    assert!((last - t).abs() < 0.1, "log ends at {last}, summary at {t}");
+}
