@@ -237,6 +237,9 @@ fn deg(a: &[f64]) -> Vec<f64> {
 /// A line on the slope to draw beside the run's path: its label, `x` and `y`.
 pub type Line<'a> = (&'a str, &'a [f64], &'a [f64]);
 
+/// The figures [`write_figures`] draws, each as `NAME.png` and `NAME.svg`.
+pub const FIGURES: [&str; 5] = ["path", "forces", "zmp", "inclination", "reconstruction"];
+
 /// Writes the figures for a run into `dir` and returns their file stems; `optimal` is the
 /// quickest line through the gates, drawn beside the path.
 pub fn write_figures(
@@ -250,13 +253,14 @@ pub fn write_figures(
     register_font();
     let t = log.col("t");
     let mut made = Vec::new();
-    let figs: Vec<(&str, (u32, u32))> = vec![
-        ("path", (1000, 360)),
-        ("forces", (1000, 340)),
-        ("zmp", (1000, 380)),
-        ("inclination", (1000, 900)),
-        ("reconstruction", (1000, 360)),
+    let sizes = [
+        (1000, 360),
+        (1000, 340),
+        (1000, 380),
+        (1000, 900),
+        (1000, 360),
     ];
+    let figs: Vec<(&str, (u32, u32))> = FIGURES.iter().copied().zip(sizes).collect();
     for (name, size) in figs {
         let png = dir.join(format!("{name}.png"));
         let svg = dir.join(format!("{name}.svg"));

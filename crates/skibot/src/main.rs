@@ -251,6 +251,7 @@ enum ModelCommand {
     },
 }
 
+mod rundir;
 mod sweep;
 
 /// A scenario problem: reported with exit code 2.
@@ -442,7 +443,10 @@ fn run(
         Ok(v) => v,
         Err(e) => return Ok(Err(e)),
     };
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let claim = match rundir::RunDir::claim(out, true)? {
+        Ok(c) => c,
+        Err(e) => return Ok(Err(e)),
+    };
     std::fs::write(out.join("scenario.toml"), s.to_toml())
         .with_context(|| format!("writing {}/scenario.toml", out.display()))?;
     let mut sim = Simulation::new(&s, terrain);
@@ -508,6 +512,7 @@ fn run(
             summary.time_s,
             out.display()
         );
+        claim.release();
         std::process::exit(INTERRUPTED.into());
     }
     if !no_log && !no_figures {

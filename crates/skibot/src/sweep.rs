@@ -102,7 +102,10 @@ pub(crate) fn sweep(
     if let Err(e) = probe.validate(&dir, &name) {
         return Ok(Err(report(&e)));
     }
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let claim = match crate::rundir::RunDir::claim(out, false)? {
+        Ok(c) => c,
+        Err(e) => return Ok(Err(e)),
+    };
     let bar = if quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -266,6 +269,7 @@ pub(crate) fn sweep(
     );
     if interrupted {
         eprintln!("interrupted: {} of {count} runs made", rows.len());
+        claim.release();
         std::process::exit(crate::INTERRUPTED.into());
     }
     Ok(Ok(()))

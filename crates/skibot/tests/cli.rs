@@ -548,3 +548,62 @@ fn an_interrupted_run_says_so_and_keeps_its_log() {
     }
     assert!((last - t).abs() < 0.1, "log ends at {last}, summary at {t}");
 }
+
+/// A run folder is written by one run at a time, and a new run replaces an earlier run's
+/// outputs as a whole (no figures or frames of the one beside the summary of the other).
+#[cfg(unix)]
+#[test]
+fn a_run_folder_holds_one_run() {
+    let d = tmp("rundir");
+    let out = d.join("run");
+    // an earlier run's leftovers, and a lock left by a process that no longer exists
+    std::fs::create_dir_all(out.join("frames")).unwrap();
+    std::fs::write(out.join("frames/camera_000001.png"), b"old").unwrap();
+    std::fs::write(out.join("zmp.png"), b"old").unwrap();
+    std::fs::write(out.join("notes.txt"), b"mine").unwrap();
+    std::fs::write(out.join(".skibot-run.lock"), "4000000000\n").unwrap();
+    let o = skibot(&[
+        "run",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--no-log",
+        "--set",
+        "sim.duration_s=1.0",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!out.join("frames").exists() && !out.join("zmp.png").exists());
+    assert!(out.join("summary.json").exists() && out.join("notes.txt").exists());
+    assert!(!out.join(".skibot-run.lock").exists());
+    // while a live run holds the folder, a second run is refused, naming the holder
+    let mut first = Command::new(env!("CARGO_BIN_EXE_skibot"))
+        .args([
+            "run",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--set",
+            "sim.duration_s=600.0",
+            "--set",
+            "course.finish_x_m=5000.0",
+            "--set",
+            "terrain.length_m=6000.0",
+        ])
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while !out.join("log.csv").exists() {
+        assert!(started.elapsed().as_secs() < 120);
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let o = skibot(&["run", "--out", out.to_str().unwrap(), "--quiet"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("another skibot run"), "{err}");
+    // SAFETY: signalling our own child
+    unsafe {
+        libc::kill(first.id() as i32, libc::SIGTERM);
+    }
+    assert_eq!(first.wait().unwrap().code(), Some(130));
+    assert!(!out.join(".skibot-run.lock").exists());
+}
