@@ -28,7 +28,7 @@ use skibot_plant::{Continuous, Plant, PlantError, PlantModel, Sensors, Truth};
 use skibot_world::GateColor;
 use skibot_world::Terrain;
 
-pub use scenario::{Scenario, ScenarioError, Upper, PRESETS};
+pub use scenario::{Prepared, Scenario, ScenarioError, Upper, PRESETS};
 pub use summary::{GateResult, Outcome, Summary};
 pub use vision::FrameKind;
 use vision::Vision;

@@ -137,6 +137,15 @@ impl Default for Scenario {
     }
 }
 
+/// A scenario ready to run: resolved and validated ([`Scenario::prepare`]), with its terrain.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    /// The resolved scenario.
+    pub scenario: Scenario,
+    /// The terrain it builds.
+    pub terrain: Terrain,
+}
+
 impl Scenario {
     /// The paper's experiment (section 6): a 7 degree slope with irregularities, 2 m/s start, and
     /// four alternating gates 1.5 m either side of the fall line, skied by navigation. The paper
@@ -466,6 +475,18 @@ impl Scenario {
         c.within("render.markers_per_m", r.markers_per_m, 0.0, 10.0);
         c.positive("render.chase_distance_m", r.chase_distance_m);
         c.positive("render.chase_height_m", r.chase_height_m);
+    }
+
+    /// The scenario's one lifecycle, shared by every command: resolved (a generated course's
+    /// gates listed, from the seed), then validated, with the terrain built on the way. `check`
+    /// and `run` both go through it, so what `check` accepts `run` runs.
+    pub fn prepare(mut self, dir: &Path, path: &str) -> Result<Prepared, ScenarioError> {
+        self.resolve();
+        let terrain = self.validate(dir, path)?;
+        Ok(Prepared {
+            scenario: self,
+            terrain,
+        })
     }
 
     /// Checks every field; returns the terrain it builds on the way (needed to check the course).

@@ -385,9 +385,8 @@ fn prepared(
     if let Some(seed) = seed {
         s.seed = seed;
     }
-    s.resolve();
-    let terrain = s.validate(&dir, &name).map_err(|e| report(&e))?;
-    Ok((s, dir, name, terrain))
+    let p = s.prepare(&dir, &name).map_err(|e| report(&e))?;
+    Ok((p.scenario, dir, name, p.terrain))
 }
 
 /// `skibot optimal`: the quickest line through the gates, as optimal.json and a figure.
@@ -529,8 +528,8 @@ fn run(
         let locked = if compare_torso {
             let mut l = s.clone();
             l.control.torso_locked = true;
-            let terrain = match l.validate(&dir, &name) {
-                Ok(t) => t,
+            let (l, terrain) = match l.prepare(&dir, &name) {
+                Ok(p) => (p.scenario, p.terrain),
                 Err(e) => return Ok(Err(report(&e))),
             };
             std::fs::create_dir_all(&locked_dir)
@@ -797,9 +796,8 @@ fn main() -> ExitCode {
                     s.render.chase_every = every.max(1);
                 }
                 s.sim.duration_s = seconds;
-                s.resolve();
-                let terrain = match s.validate(&dir, &name) {
-                    Ok(t) => t,
+                let (s, terrain) = match s.prepare(&dir, &name) {
+                    Ok(p) => (p.scenario, p.terrain),
                     Err(e) => return Ok(Err(report(&e))),
                 };
                 std::fs::create_dir_all(&out)
@@ -999,8 +997,9 @@ fn main() -> ExitCode {
                 }
             }),
             ScenarioCommand::Check { scenario } => {
+                // the same lifecycle as `run`: what is valid here runs there
                 Ok(load(Some(&scenario)).and_then(|(s, dir, name)| {
-                    s.validate(&dir, &name)
+                    s.prepare(&dir, &name)
                         .map(|_| println!("{name}: valid"))
                         .map_err(|e| report(&e))
                 }))

@@ -50,9 +50,8 @@ struct SweepSummary {
 fn one(base: &Scenario, dir: &Path, name: &str, seed: u64, stop: &Arc<AtomicBool>) -> Row {
     let mut s = base.clone();
     s.seed = seed;
-    s.resolve();
-    let terrain = match s.validate(dir, name) {
-        Ok(t) => t,
+    let (s, terrain) = match s.prepare(dir, name) {
+        Ok(p) => (p.scenario, p.terrain),
         Err(e) => {
             return Row {
                 seed,
@@ -98,8 +97,7 @@ pub(crate) fn sweep(
     // the first seed must be valid: report a bad scenario before spending any time
     let mut probe = base.clone();
     probe.seed = first;
-    probe.resolve();
-    if let Err(e) = probe.validate(&dir, &name) {
+    if let Err(e) = probe.prepare(&dir, &name) {
         return Ok(Err(report(&e)));
     }
     let claim = match crate::rundir::RunDir::claim(out, false)? {

@@ -607,3 +607,25 @@ fn a_run_folder_holds_one_run() {
     assert_eq!(first.wait().unwrap().code(), Some(130));
     assert!(!out.join(".skibot-run.lock").exists());
 }
+
+/// `scenario check` goes through the same lifecycle as `run` (resolve, then validate): a course
+/// given only by its generator is valid to both.
+#[test]
+fn check_says_what_run_would() {
+    let d = tmp("lifecycle");
+    let f = d.join("generated.toml");
+    std::fs::write(&f, "[course.generator]\ngates = 5\n").unwrap();
+    let o = skibot(&["scenario", "check", f.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = skibot(&[
+        "run",
+        f.to_str().unwrap(),
+        "--out",
+        d.join("run").to_str().unwrap(),
+        "--quiet",
+        "--no-log",
+        "--set",
+        "sim.duration_s=1.0",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
