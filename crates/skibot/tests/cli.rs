@@ -614,7 +614,7 @@ fn a_run_folder_holds_one_run() {
 fn check_says_what_run_would() {
     let d = tmp("lifecycle");
     let f = d.join("generated.toml");
-    std::fs::write(&f, "[course.generator]\ngates = 5\n").unwrap();
+    std::fs::write(&f, "[course.generator]\n").unwrap();
     let o = skibot(&["scenario", "check", f.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = skibot(&[
