@@ -44,22 +44,47 @@ impl Checker {
             false
         }
     }
-    /// `value` must be finite and strictly positive.
+    /// `value` must be finite, strictly positive and a physical magnitude (within
+    /// [`MAGNITUDE`]: no length, mass, gain, stiffness or time of this robot and its slope is
+    /// nearer zero or larger, and beyond them the arithmetic over- or underflows).
     pub fn positive(&mut self, field: &str, value: f64) {
-        if self.finite(field, value) && value <= 0.0 {
-            self.fail(field, value, "must be greater than 0");
+        if self.finite(field, value) {
+            if value <= 0.0 {
+                self.fail(field, value, "must be greater than 0");
+            } else if !(MAGNITUDE[0]..=MAGNITUDE[1]).contains(&value) {
+                self.fail(
+                    field,
+                    format!("{value:e}"),
+                    &format!(
+                        "must be between {:e} and {:e} (a physical magnitude)",
+                        MAGNITUDE[0], MAGNITUDE[1]
+                    ),
+                );
+            }
         }
     }
-    /// `value` must be finite and not negative.
+    /// `value` must be finite, not negative, and 0 or a physical magnitude (see
+    /// [`Checker::positive`]).
     pub fn non_negative(&mut self, field: &str, value: f64) {
-        if self.finite(field, value) && value < 0.0 {
-            self.fail(field, value, "must not be negative");
+        if self.finite(field, value) {
+            if value < 0.0 {
+                self.fail(field, value, "must not be negative");
+            } else if value != 0.0 && !(MAGNITUDE[0]..=MAGNITUDE[1]).contains(&value) {
+                self.fail(
+                    field,
+                    format!("{value:e}"),
+                    &format!(
+                        "must be 0 or between {:e} and {:e} (a physical magnitude)",
+                        MAGNITUDE[0], MAGNITUDE[1]
+                    ),
+                );
+            }
         }
     }
     /// `value` must be finite and within `[lo, hi]`.
     pub fn within(&mut self, field: &str, value: f64, lo: f64, hi: f64) {
         if self.finite(field, value) && !(lo..=hi).contains(&value) {
-            self.fail(field, value, &format!("must be between {lo} and {hi}"));
+            self.fail(field, num(value), &format!("must be between {lo} and {hi}"));
         }
     }
     /// The errors found so far.
@@ -470,6 +495,18 @@ impl Mismatch {
         (r, s, m)
     }
 }
+
+/// A number as a user reads it: plain for everyday magnitudes, in e-notation beyond them.
+fn num(v: f64) -> String {
+    if v != 0.0 && !(1e-4..1e7).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
+/// The range of a positive parameter's magnitude, SI units.
+pub const MAGNITUDE: [f64; 2] = [1e-9, 1e9];
 
 /// `x` kept within `[lo, hi]` without the panics of `f64::clamp` when the bounds come from
 /// parameters or measurements: bounds that cross give `hi`, a NaN bound is ignored, and a NaN

@@ -509,7 +509,7 @@ impl Scenario {
         self.initial.check("initial", &mut c);
         let r = &self.rates;
         c.within("rates.control_hz", r.control_hz, 100.0, 20_000.0);
-        c.positive("rates.navigation_hz", r.navigation_hz);
+        c.within("rates.navigation_hz", r.navigation_hz, 1.0, 1000.0);
         if r.navigation_hz.is_finite() && r.control_hz.is_finite() && r.navigation_hz > r.control_hz
         {
             c.fail(
