@@ -629,3 +629,58 @@ fn check_says_what_run_would() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// Broken images (truncated, corrupted bytes behind a PNG or JPEG signature, random bytes) give
+/// an error entry each in `vision detect`, never a panic; the good image among them is read.
+#[test]
+fn broken_images_are_refused_one_by_one() {
+    let d = tmp("broken-images");
+    let good = format!(
+        "{}/../../assets/vision-set/frame_0000.jpg",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let bytes = std::fs::read(&good).unwrap();
+    let mut paths = vec![good.clone()];
+    // a tiny deterministic generator for the corruptions
+    let mut x = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    for k in 0..40 {
+        let mut b = match k % 4 {
+            0 => bytes[..(next() as usize % bytes.len())].to_vec(),
+            1 => {
+                let mut b = bytes.clone();
+                for _ in 0..20 {
+                    let i = next() as usize % b.len();
+                    b[i] = next() as u8;
+                }
+                b
+            }
+            2 => b"\x89PNG\r\n\x1a\n".to_vec(),
+            _ => vec![0xff, 0xd8, 0xff],
+        };
+        if k % 4 >= 2 {
+            b.extend((0..(next() % 4096)).map(|_| next() as u8));
+        }
+        let p = d.join(format!("broken_{k}.img"));
+        std::fs::write(&p, b).unwrap();
+        paths.push(p.to_str().unwrap().to_string());
+    }
+    let mut args = vec!["vision", "detect", "--roll-deg", "15"];
+    args.extend(paths.iter().map(|s| s.as_str()));
+    let o = skibot(&args);
+    assert_ne!(
+        o.status.code(),
+        Some(101),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let out: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let entries = out.as_array().unwrap();
+    assert_eq!(entries.len(), paths.len());
+    assert!(entries[0].get("error").is_none(), "{}", entries[0]);
+}
