@@ -490,14 +490,49 @@ impl Detector {
     /// the blob counts by how far its chromaticity goes from the ring's to the blob's (a pixel
     /// half covered by the panel counts a half), and the rectangle is scaled to that area.
     fn refine(&self, c: &Candidate) -> [f64; 2] {
-        let [around, inside] = c.contrast;
-        let span = (inside - around).max(1e-6);
         let (w, h) = self.dims;
-        let m = 2;
+        let ch = &self.chroma[c.cls];
+        let bb = c.bbox;
+        let (x0, y0) = (bb.x0.saturating_sub(4), bb.y0.saturating_sub(4));
+        let (x1, y1) = ((bb.x1 + 4).min(w), (bb.y1 + 4).min(h));
+        // the background from a ring 2 to 4 px outside the blob's box, clear of its blurred
+        // edge; the panel's own level from the pixels above the half-way mark inside the box
+        let (mut ring, mut ring_n) = (0.0, 0usize);
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let near = x + 2 >= bb.x0 && x < bb.x1 + 2 && y + 2 >= bb.y0 && y < bb.y1 + 2;
+                if !near {
+                    ring += ch[y * w + x].max(-1.0) as f64;
+                    ring_n += 1;
+                }
+            }
+        }
+        let around = if ring_n > 0 {
+            ring / ring_n as f64
+        } else {
+            c.contrast[0]
+        };
+        let half = 0.5 * (around + c.contrast[1]);
+        let (mut core, mut core_n) = (0.0, 0usize);
+        for y in bb.y0..bb.y1 {
+            for x in bb.x0..bb.x1 {
+                let v = ch[y * w + x] as f64;
+                if v > half {
+                    core += v;
+                    core_n += 1;
+                }
+            }
+        }
+        let inside = if core_n > 0 {
+            core / core_n as f64
+        } else {
+            c.contrast[1]
+        };
+        let span = (inside - around).max(1e-6);
         let mut area = 0.0;
-        for y in c.bbox.y0.saturating_sub(m)..(c.bbox.y1 + m).min(h) {
-            for x in c.bbox.x0.saturating_sub(m)..(c.bbox.x1 + m).min(w) {
-                let v = self.chroma[c.cls][y * w + x] as f64;
+        for y in (y0 + 2).min(y1)..y1.saturating_sub(2).max(y0) {
+            for x in (x0 + 2).min(x1)..x1.saturating_sub(2).max(x0) {
+                let v = ch[y * w + x] as f64;
                 area += ((v - around) / span).clamp(0.0, 1.0);
             }
         }

@@ -394,8 +394,8 @@ fn vision_renders_frames_and_detects_fences_in_them() {
 /// tuned on, and `assets/vision-set-holdout`, seed 11, held out): they are in the layout
 /// `vision eval --images` reads, and scoring them gives the figures recorded in
 /// docs/vision-set.md. The floors below are regression guards under the measured values
-/// (detection 0.95 on both, false detections 0.47 and 0.39 per frame, distance error 9 % and
-/// 10 %), not the targets.
+/// (detection 0.95 on both, false detections 0.46 and 0.39 per frame, distance error 4.5 % and
+/// 5.1 %), not the targets.
 #[test]
 fn the_independent_image_sets_are_scored() {
     for (dir, frames) in [("vision-set", 180), ("vision-set-holdout", 200)] {
@@ -412,7 +412,7 @@ fn the_independent_image_sets_are_scored() {
         assert!(r["detection_rate"].as_f64().unwrap() >= 0.93, "{r}");
         assert!(r["false_per_frame"].as_f64().unwrap() <= 0.6, "{r}");
         assert!(
-            r["distance_error_median"][0].as_f64().unwrap() <= 0.15,
+            r["distance_error_median"][0].as_f64().unwrap() <= 0.08,
             "{r}"
         );
     }
