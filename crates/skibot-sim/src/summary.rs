@@ -1,12 +1,12 @@
 //! The run summary (`summary.json`) and the gate judge.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use skibot_world::GateColor;
 
 use crate::{Scenario, TickRecord};
 
 /// How a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
     /// Crossed the finish with every gate passed.
@@ -26,7 +26,7 @@ pub enum Outcome {
 }
 
 /// One gate's result.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GateResult {
     /// Gate index.
     pub index: usize,
@@ -35,7 +35,7 @@ pub struct GateResult {
     /// Passed on the required side.
     pub passed: bool,
     /// Side of the fence the robot passed: `left` (the robot at larger y) or `right`.
-    pub side: &'static str,
+    pub side: std::borrow::Cow<'static, str>,
     /// Distance from the fence's near end to the robot's midpoint, m (negative: through it).
     pub clearance_m: f64,
     /// Time of the crossing, s.
@@ -45,7 +45,7 @@ pub struct GateResult {
 }
 
 /// The summary of a run.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// Scenario name.
     pub scenario: String,
@@ -208,7 +208,7 @@ impl Tracker {
                 index: self.next_gate,
                 color: g.color,
                 passed: left_of_fence == must_be_left_of_fence && clearance > 0.0,
-                side: if left_of_fence { "left" } else { "right" },
+                side: std::borrow::Cow::Borrowed(if left_of_fence { "left" } else { "right" }),
                 clearance_m: clearance,
                 time_s: r.t,
                 speed_mps: r.plant.v,

@@ -87,6 +87,10 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Continue a sweep that was stopped: the runs already in OUT/runs.jsonl are kept and
+        /// only the others are made (the scenario must be the one it was started with).
+        #[arg(long)]
+        resume: bool,
     },
     /// Compute the quickest line through the gates for this robot (its turn limits against its
     /// speed, the slope's gain, friction and drag, the edge changes) and write optimal.json and
@@ -759,12 +763,14 @@ fn main() -> ExitCode {
             out,
             sets,
             quiet,
+            resume,
         } => sweep::sweep(
             scenario_for(scenario.as_deref(), preset.as_deref(), &sets),
             first,
             seeds,
             &out,
             quiet,
+            resume,
         ),
         Command::Optimal {
             scenario,

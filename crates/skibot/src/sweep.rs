@@ -13,6 +13,7 @@ use skibot_sim::{Outcome, Scenario, Simulation, Summary};
 use crate::{report, Invalid};
 
 /// One run of the sweep.
+#[derive(Serialize, serde::Deserialize)]
 struct Row {
     seed: u64,
     summary: Option<Summary>,
@@ -83,6 +84,7 @@ pub(crate) fn sweep(
     count: u64,
     out: &Path,
     quiet: bool,
+    resume: bool,
 ) -> Result<std::result::Result<(), Invalid>> {
     let (base, dir, name) = match loaded {
         Ok(v) => v,
@@ -104,6 +106,63 @@ pub(crate) fn sweep(
         Ok(c) => c,
         Err(e) => return Ok(Err(e)),
     };
+    // every finished run goes to the journal as it ends, so that a stopped sweep keeps them and
+    // `--resume` makes only the others
+    let journal_path = out.join("runs.jsonl");
+    let scenario_path = out.join("sweep.toml");
+    let text = base.to_toml();
+    let mut done: std::collections::BTreeMap<u64, Row> = Default::default();
+    if resume {
+        match std::fs::read_to_string(&scenario_path) {
+            Ok(t) if t == text => {}
+            Ok(_) => {
+                return Ok(Err(Invalid(format!(
+                    "--resume: {} is not this scenario; resume with the scenario and --set values the sweep was started with",
+                    scenario_path.display()
+                ))))
+            }
+            Err(_) => {
+                return Ok(Err(Invalid(format!(
+                    "--resume: {} has no sweep to resume (no sweep.toml)",
+                    out.display()
+                ))))
+            }
+        }
+        if let Ok(j) = std::fs::read_to_string(&journal_path) {
+            for line in j.lines() {
+                // a line cut by a kill, or a run that was interrupted, is made again
+                if let Ok(r) = serde_json::from_str::<Row>(line) {
+                    let complete = r
+                        .summary
+                        .as_ref()
+                        .is_none_or(|s| s.outcome != Outcome::Interrupted);
+                    if complete && (first..first + count).contains(&r.seed) {
+                        done.insert(r.seed, r);
+                    }
+                }
+            }
+        }
+        // the journal again with the kept runs only, whole lines
+        let mut kept_lines = String::new();
+        for r in done.values() {
+            kept_lines.push_str(&serde_json::to_string(r)?);
+            kept_lines.push('\n');
+        }
+        std::fs::write(&journal_path, kept_lines)
+            .with_context(|| format!("writing {}", journal_path.display()))?;
+    } else {
+        std::fs::write(&scenario_path, &text)
+            .with_context(|| format!("writing {}", scenario_path.display()))?;
+        std::fs::write(&journal_path, "")
+            .with_context(|| format!("writing {}", journal_path.display()))?;
+    }
+    let journal = std::sync::Mutex::new(
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(&journal_path)
+            .with_context(|| format!("opening {}", journal_path.display()))?,
+    );
+    let kept = done.len();
     let bar = if quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -119,17 +178,35 @@ pub(crate) fn sweep(
     let stop = crate::interrupt_flag();
     // runs not started when the sweep is interrupted are left out; those under way stop with
     // outcome `interrupted`
-    let rows: Vec<Row> = (first..first + count)
+    bar.inc(kept as u64);
+    let todo: Vec<u64> = (first..first + count)
+        .filter(|s| !done.contains_key(s))
+        .collect();
+    let made: Vec<Row> = todo
         .into_par_iter()
         .filter_map(|seed| {
             if stop.load(Ordering::Relaxed) {
                 return None;
             }
             let r = one(&base, &dir, &name, seed, &stop);
+            let interrupted = r
+                .summary
+                .as_ref()
+                .is_some_and(|s| s.outcome == Outcome::Interrupted);
+            if !interrupted {
+                if let Ok(line) = serde_json::to_string(&r) {
+                    let mut j = journal.lock().unwrap_or_else(|e| e.into_inner());
+                    // one write per line, flushed: a kill leaves whole lines but the last
+                    let _ = j.write_all(format!("{line}\n").as_bytes());
+                    let _ = j.flush();
+                }
+            }
             bar.inc(1);
             Some(r)
         })
         .collect();
+    let mut rows: Vec<Row> = done.into_values().chain(made).collect();
+    rows.sort_by_key(|r| r.seed);
     let interrupted = stop.load(Ordering::Relaxed);
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();

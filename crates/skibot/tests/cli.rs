@@ -684,3 +684,61 @@ fn broken_images_are_refused_one_by_one() {
     assert_eq!(entries.len(), paths.len());
     assert!(entries[0].get("error").is_none(), "{}", entries[0]);
 }
+
+/// A sweep journals each run as it ends (`runs.jsonl`); `--resume` keeps those and makes only
+/// the others, with the same `runs.csv` and `sweep.json` as an unbroken sweep, byte for byte.
+#[test]
+fn a_resumed_sweep_equals_an_unbroken_one() {
+    let d = tmp("resume");
+    let (a, b) = (d.join("a"), d.join("b"));
+    let sweep = |out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            "--seeds",
+            "6",
+            "--quiet",
+            "--set",
+            "sim.duration_s=3.0",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = skibot(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    sweep(&a, &[]);
+    sweep(&b, &[]);
+    // as if killed after three runs, the fourth line half written
+    let journal = std::fs::read_to_string(b.join("runs.jsonl")).unwrap();
+    let lines: Vec<&str> = journal.lines().collect();
+    assert_eq!(lines.len(), 6);
+    let cut = format!(
+        "{}\n{}",
+        lines[..3].join("\n"),
+        &lines[3][..lines[3].len() / 2]
+    );
+    std::fs::write(b.join("runs.jsonl"), cut).unwrap();
+    std::fs::remove_file(b.join("runs.csv")).unwrap();
+    sweep(&b, &["--resume"]);
+    for f in ["runs.csv", "sweep.json"] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // resuming with another scenario is refused
+    let o = skibot(&[
+        "sweep",
+        "--seeds",
+        "6",
+        "--quiet",
+        "--set",
+        "sim.duration_s=4.0",
+        "--out",
+        b.to_str().unwrap(),
+        "--resume",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+}
