@@ -4,6 +4,7 @@
 pub mod camera;
 pub mod detect;
 pub mod eval;
+pub mod io;
 pub mod render;
 pub mod track;
 

@@ -581,17 +581,7 @@ fn vision_ground(s: &Scenario, terrain: &skibot_world::Terrain) -> skibot_vision
 
 /// Reads a PNG or JPEG image, the decoder chosen by the file's content, not its name.
 fn read_image(path: &Path) -> std::result::Result<skibot_vision::Image, String> {
-    let img = image::io::Reader::open(path)
-        .and_then(|r| r.with_guessed_format())
-        .map_err(|e| e.to_string())?
-        .decode()
-        .map_err(|e| e.to_string())?
-        .to_rgb8();
-    Ok(skibot_vision::Image {
-        width: img.width() as usize,
-        height: img.height() as usize,
-        rgb: img.pixels().map(|p| p.0).collect(),
-    })
+    skibot_vision::io::read(path)
 }
 
 /// `vision eval --images DIR`: the scenario's detector scored on an image set.
