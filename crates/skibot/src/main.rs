@@ -409,7 +409,7 @@ fn optimal(
         .map_err(|e| anyhow::anyhow!("no optimal line: {e}"))?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let json = serde_json::to_string_pretty(&line)?;
-    std::fs::write(out.join("optimal.json"), format!("{json}\n"))
+    rundir::write_atomic(out.join("optimal.json"), format!("{json}\n"))
         .with_context(|| format!("writing {}/optimal.json", out.display()))?;
     let gates = gate_marks(&s);
     let x: Vec<f64> = line.line.iter().map(|p| p.x).collect();
@@ -450,7 +450,7 @@ fn run(
         Ok(c) => c,
         Err(e) => return Ok(Err(e)),
     };
-    std::fs::write(out.join("scenario.toml"), s.to_toml())
+    rundir::write_atomic(out.join("scenario.toml"), s.to_toml())
         .with_context(|| format!("writing {}/scenario.toml", out.display()))?;
     let mut sim = Simulation::new(&s, terrain);
     sim.set_interrupt(interrupt_flag());
@@ -498,11 +498,11 @@ fn run(
     let wall = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let json = serde_json::to_string_pretty(&summary)?;
-    std::fs::write(out.join("summary.json"), format!("{json}\n"))
+    rundir::write_atomic(out.join("summary.json"), format!("{json}\n"))
         .with_context(|| format!("writing {}/summary.json", out.display()))?;
     let optimal_path = out.join("optimal.json");
     match sim.optimal() {
-        Some(o) => std::fs::write(&optimal_path, serde_json::to_string_pretty(o)? + "\n")
+        Some(o) => rundir::write_atomic(&optimal_path, serde_json::to_string_pretty(o)? + "\n")
             .with_context(|| format!("writing {}", optimal_path.display()))?,
         // no line for this run: a previous run's in the same folder must not be drawn
         None if optimal_path.exists() => std::fs::remove_file(&optimal_path)
@@ -543,11 +543,11 @@ fn run(
                 .with_context(|| format!("creating {}", path.display()))?;
             let mut w = BufWriter::with_capacity(1 << 20, f);
             let ls = Simulation::new(&l, terrain).run(Some(&mut w), |_| {})?;
-            std::fs::write(
+            rundir::write_atomic(
                 locked_dir.join("summary.json"),
                 serde_json::to_string_pretty(&ls)? + "\n",
             )?;
-            std::fs::write(locked_dir.join("scenario.toml"), l.to_toml())?;
+            rundir::write_atomic(locked_dir.join("scenario.toml"), l.to_toml())?;
             eprintln!(
                 "torso locked: model ZMP max {:.3} b_sr (controlled {:.3}), true CoP max {:.3} b_sr (controlled {:.3})",
                 ls.model_max_zmp_deviation_ratio,
@@ -843,7 +843,7 @@ fn main() -> ExitCode {
                     |name, img| write_png(&out.join(name), img),
                 )
                 .with_context(|| format!("writing frames to {}", out.display()))?;
-                std::fs::write(
+                rundir::write_atomic(
                     out.join("truth.json"),
                     serde_json::to_string_pretty(&set)? + "\n",
                 )

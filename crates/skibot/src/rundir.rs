@@ -138,3 +138,18 @@ fn alive(pid: u32) -> bool {
         true
     }
 }
+
+/// Writes `bytes` to `path` as a whole: into a temporary name beside it, then renamed over
+/// it, so that a reader (or a run stopped half way) never sees half a file.
+pub(crate) fn write_atomic(path: impl AsRef<Path>, bytes: impl AsRef<[u8]>) -> std::io::Result<()> {
+    let path = path.as_ref();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path).inspect_err(|_| {
+        let _ = std::fs::remove_file(&tmp);
+    })
+}

@@ -148,10 +148,10 @@ pub(crate) fn sweep(
             kept_lines.push_str(&serde_json::to_string(r)?);
             kept_lines.push('\n');
         }
-        std::fs::write(&journal_path, kept_lines)
+        crate::rundir::write_atomic(&journal_path, kept_lines)
             .with_context(|| format!("writing {}", journal_path.display()))?;
     } else {
-        std::fs::write(&scenario_path, &text)
+        crate::rundir::write_atomic(&scenario_path, &text)
             .with_context(|| format!("writing {}", scenario_path.display()))?;
         std::fs::write(&journal_path, "")
             .with_context(|| format!("writing {}", journal_path.display()))?;
@@ -210,9 +210,11 @@ pub(crate) fn sweep(
     let interrupted = stop.load(Ordering::Relaxed);
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
+    // written under a temporary name and renamed when whole
     let path = out.join("runs.csv");
+    let tmp = out.join(format!(".runs.csv.{}.tmp", std::process::id()));
     let mut w = std::io::BufWriter::new(
-        std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?,
+        std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?,
     );
     writeln!(w, "seed,outcome,gates_passed,gates_total,course_feasible,time_s,distance_m,max_speed_mps,max_zmp_deviation_ratio,model_max_zmp_deviation_ratio,time_beyond_half_fraction,min_clearance_m,max_ski_force_n,optimal_time_s,time_vs_optimal,error")?;
     let mut n = SweepSummary {
@@ -322,6 +324,8 @@ pub(crate) fn sweep(
         }
     }
     w.flush()?;
+    drop(w);
+    std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
     let v = valid.max(1) as f64;
     n.success_rate = n.finished as f64 / (rows.len() as u64).max(1) as f64;
     n.feasible_success_rate =
@@ -334,7 +338,7 @@ pub(crate) fn sweep(
     n.time_vs_optimal_mean = (vs_optimal.1 > 0).then(|| vs_optimal.0 / vs_optimal.1 as f64);
     n.target_lost_fraction_mean = (lost.1 > 0).then(|| lost.0 / lost.1 as f64);
     let json = serde_json::to_string_pretty(&n)?;
-    std::fs::write(out.join("sweep.json"), format!("{json}\n"))?;
+    crate::rundir::write_atomic(out.join("sweep.json"), format!("{json}\n"))?;
     println!("{json}");
     eprintln!(
         "{} runs in {wall:.1} s on {} threads (written to {})",
