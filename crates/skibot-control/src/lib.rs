@@ -19,6 +19,9 @@
 //!    against the measured ones, through a dead zone, added to the leg rates;
 //! 6. motor velocity commands for the motion controllers.
 
+pub mod guard;
+
+pub use guard::{LowerParams, SensorGuard, Watchdog};
 use serde::{Deserialize, Serialize};
 use skibot_model::bound;
 use skibot_model::zmp::{self, Stance, StanceWrench, TorsoAt};

@@ -64,6 +64,11 @@ pub mod mode {
     pub const COMPLIANT: u8 = 8;
     /// Stability control is off (kinematic radius tracking only).
     pub const STABILITY_OFF: u8 = 16;
+    /// No fresh command within the watchdog time: holding a straight line in the fallback
+    /// stance.
+    pub const WATCHDOG: u8 = 32;
+    /// A sensor reading was outside its physical range and replaced by the last believable one.
+    pub const SENSOR_REJECTED: u8 = 64;
 }
 
 /// State up: what the lower level reports to the upper level.

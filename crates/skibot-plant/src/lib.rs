@@ -174,6 +174,8 @@ pub struct PlantState {
     pub fallen: Option<FallReason>,
     /// Ground truth of the last evaluation.
     pub truth: Truth,
+    /// External lateral push at the pelvis, N (0 but under fault injection; set from outside).
+    pub push: f64,
     /// Body positions of the current state `c` (recomputed when `c.q` was changed from outside).
     kin: Kinematics,
     kin_q: QVec,
@@ -320,6 +322,7 @@ impl PlantModel {
         kin: Option<&Kinematics>,
         motor_torque: &[f64; 3],
         anchor: &[f64; 2],
+        push: f64,
     ) -> Result<(Continuous, Truth), &'static str> {
         let body = &self.robot.body;
         let fr = self.frame(s.x, s.y, s.phi);
@@ -414,6 +417,8 @@ impl PlantModel {
                 }
             }
         }
+        // an external lateral push at the pelvis (fault injection), N
+        tau[dof::Y] += push;
         truth.applied = tau;
         // the effective field of the lateral plane
         let gmag = self.snow.gravity_mps2;
@@ -583,11 +588,12 @@ impl Plant {
             distance: 0.0,
             fallen: None,
             truth: Truth::default(),
+            push: 0.0,
             kin,
             kin_q: q,
             prev_roll: 0.0,
         };
-        if let Ok((_, truth)) = model.evaluate(&c, Some(&kin), &[0.0; 3], &anchor) {
+        if let Ok((_, truth)) = model.evaluate(&c, Some(&kin), &[0.0; 3], &anchor, 0.0) {
             state.truth = truth;
         }
         state.prev_roll = q[dof::ROLL] + state.truth.psi_base;
@@ -672,13 +678,14 @@ impl Plant {
     fn substep(&mut self, h: f64, cmd: &MotorCommand) -> Result<(), PlantError> {
         let torque = self.servo(h, cmd);
         let anchor = self.state.anchor;
+        let push = self.state.push;
         let m = &self.model;
         let s0 = self.state.c;
         let t = self.state.t;
         let div = |what| PlantError::Diverged { t, what };
         let kin0 = self.state.kinematics(m);
         let (k1, truth) = m
-            .evaluate(&s0, Some(&kin0), &torque, &anchor)
+            .evaluate(&s0, Some(&kin0), &torque, &anchor, push)
             .map_err(div)?;
         let next = match m.integrator {
             Integrator::SemiImplicitEuler => {
@@ -695,13 +702,13 @@ impl Plant {
             }
             Integrator::Rk4 => {
                 let (k2, _) = m
-                    .evaluate(&s0.axpy(0.5 * h, &k1), None, &torque, &anchor)
+                    .evaluate(&s0.axpy(0.5 * h, &k1), None, &torque, &anchor, push)
                     .map_err(div)?;
                 let (k3, _) = m
-                    .evaluate(&s0.axpy(0.5 * h, &k2), None, &torque, &anchor)
+                    .evaluate(&s0.axpy(0.5 * h, &k2), None, &torque, &anchor, push)
                     .map_err(div)?;
                 let (k4, _) = m
-                    .evaluate(&s0.axpy(h, &k3), None, &torque, &anchor)
+                    .evaluate(&s0.axpy(h, &k3), None, &torque, &anchor, push)
                     .map_err(div)?;
                 let mut s = s0.axpy(h / 6.0, &k1);
                 s = s.axpy(h / 3.0, &k2);
@@ -838,7 +845,13 @@ impl Plant {
     /// it: the ground truth of that instant (accelerations, contact forces, field).
     pub fn evaluate_now(&self, motor_torque: &[f64; 3]) -> Result<Truth, PlantError> {
         self.model
-            .evaluate(&self.state.c, None, motor_torque, &self.state.anchor)
+            .evaluate(
+                &self.state.c,
+                None,
+                motor_torque,
+                &self.state.anchor,
+                self.state.push,
+            )
             .map(|(_, t)| t)
             .map_err(|what| PlantError::Diverged {
                 t: self.state.t,

@@ -6,6 +6,7 @@
 //! commands; the plant advances one tick in `sim.substeps` sub-steps. All of a tick's messages are
 //! kept in one preallocated [`TickRecord`], which is what gets logged.
 
+pub mod faults;
 pub mod feasibility;
 pub mod log;
 pub mod optimal;
@@ -100,6 +101,16 @@ pub struct Simulation {
     optimal: Option<optimal::OptimalLine>,
     /// Set from outside (a signal handler) to stop [`Simulation::run`] at the next tick.
     interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// The link from the upper level to the lower level.
+    link: faults::Link,
+    /// The lower level's watchdog on the commands and guard on the sensors.
+    watchdog: skibot_control::Watchdog,
+    guard: skibot_control::SensorGuard,
+    /// Fault state: the GPS reading held through an outage, the stuck encoder's reading.
+    gps_hold: (f64, f64),
+    stuck: Option<f64>,
+    /// Ticks the watchdog held the robot.
+    held_ticks: u64,
 }
 
 impl Simulation {
@@ -178,6 +189,12 @@ impl Simulation {
             vision: s.renders().then(|| Vision::new(s, &plant.model.terrain)),
             optimal,
             interrupt: None,
+            link: faults::Link::new(&s.link, s.seed),
+            watchdog: skibot_control::Watchdog::new(&s.lower),
+            guard: skibot_control::SensorGuard::new(&s.lower),
+            gps_hold: (0.0, -1.0),
+            stuck: None,
+            held_ticks: 0,
             plant,
         }
     }
@@ -192,6 +209,35 @@ impl Simulation {
         self.interrupt
             .as_ref()
             .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed))
+    }
+
+    /// The sensor faults of the scenario at `t`: a GPS outage holds the last fix, a stuck
+    /// encoder its reading.
+    fn sensor_faults(&mut self, t: f64, mut s: SensorFrame) -> SensorFrame {
+        let f = &self.scenario.faults;
+        if faults::within(&f.gps_outage, t) {
+            (s.gps_speed, s.gps_time) = self.gps_hold;
+            s.gps_fresh = false;
+        } else {
+            self.gps_hold = (s.gps_speed, s.gps_time);
+        }
+        s.force[0] += faults::push(&f.force_sensor_spike, t);
+        if faults::within(&f.encoder_stuck, t) {
+            s.encoders[0] = *self.stuck.get_or_insert(s.encoders[0]);
+        } else {
+            self.stuck = None;
+        }
+        s
+    }
+
+    /// What the link did so far.
+    pub fn link_counts(&self) -> faults::LinkCounts {
+        self.link.counts
+    }
+
+    /// Ticks in which the watchdog held the robot so far.
+    pub fn held_ticks(&self) -> u64 {
+        self.held_ticks
     }
 
     /// Control tick length, s.
@@ -210,11 +256,14 @@ impl Simulation {
     /// Runs one control tick and returns its record.
     pub fn step(&mut self) -> Result<&TickRecord, PlantError> {
         let t = self.tick as f64 * self.dt;
-        let sensor = self.plant.sense(&mut self.sensors, self.dt);
+        let raw = self.plant.sense(&mut self.sensors, self.dt);
+        let raw = self.sensor_faults(t, raw);
+        // the lower level refuses readings outside their physical range
+        let (sensor, rejected) = self.guard.filter(&raw);
         if self.upper_level_due() {
             self.seq += 1;
             let up = self.record.lower;
-            self.command = match self.scenario.upper {
+            let command = match self.scenario.upper {
                 Upper::Programme => {
                     self.programme
                         .command(&self.scenario.programme, &self.model, t, &up, self.seq)
@@ -226,6 +275,7 @@ impl Simulation {
                     let lat = 0.5 * (tr.point[0][0] + tr.point[1][0]);
                     let (x, y) = (st.c.x - lat * st.c.phi.sin(), st.c.y + lat * st.c.phi.cos());
                     let by_vision = self.scenario.perception.source == PerceptionSource::Vision;
+                    let blackout = faults::within(&self.scenario.faults.camera_blackout, t);
                     self.perception = match self.vision.as_mut() {
                         Some(v) if by_vision => {
                             v.frame += 1;
@@ -239,6 +289,9 @@ impl Simulation {
                             .perception_model
                             .observe(t, x, y, st.c.phi, &self.gates),
                     };
+                    if blackout {
+                        self.perception = Perception::nothing(t, self.scenario.perception.range_m);
+                    }
                     let (cmd, nav) =
                         self.navigator
                             .step(t, &up, sensor.gps_speed, &self.perception, self.seq);
@@ -246,8 +299,27 @@ impl Simulation {
                     cmd
                 }
             };
+            // the upper level's command goes down the link, unless the upper level is silent
+            if !faults::within(&self.scenario.faults.upper_silent, t) {
+                let period = (self.scenario.rates.control_hz / self.scenario.rates.navigation_hz)
+                    .round()
+                    .max(1.0) as u64;
+                self.link.send(command, self.tick, self.dt, period);
+            }
         }
-        let (motor, lower, detail) = self.controller.step(&sensor, &self.command);
+        // the lower level follows the newest command it holds while it is fresh
+        let received = self.link.receive(self.tick);
+        let (command, held) = self.watchdog.filter(t, received.as_ref());
+        self.command = command;
+        self.held_ticks += u64::from(held);
+        let (motor, mut lower, detail) = self.controller.step(&sensor, &self.command);
+        if held {
+            lower.mode |= skibot_msgs::mode::WATCHDOG;
+        }
+        if rejected {
+            lower.mode |= skibot_msgs::mode::SENSOR_REJECTED;
+        }
+        self.plant.state.push = faults::push(&self.scenario.faults.force_spike, t);
         self.plant.step(self.dt, &motor)?;
         self.tick += 1;
         self.record = TickRecord {
@@ -425,11 +497,15 @@ impl Simulation {
             w.flush()?;
         }
         progress(self.plant.state.t);
-        Ok(self.tracker.summary(
+        let mut summary = self.tracker.summary(
             outcome,
             &self.scenario,
             self.plant.state.t,
             self.plant.state.distance,
-        ))
+        );
+        summary.watchdog_held_s = self.held_ticks as f64 * self.dt;
+        summary.sensor_rejections = self.guard.rejected;
+        summary.link = self.link.counts;
+        Ok(summary)
     }
 }

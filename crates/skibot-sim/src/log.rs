@@ -59,7 +59,7 @@ pub const COLUMNS: &[(&str, &str, &str)] = &[
     ("kappa_cmd", "1/m", "desired path curvature (1/r, positive left)"),
     ("kappa", "1/m", "true path curvature (the carving curvature as far as the edges carry it)"),
     ("carve_kappa", "1/m", "curvature the carving skis would trace at the true theta (eq. 1 blended into skidding)"),
-    ("mode", "flags", "decision flags: 1 margin-limited, 2 acceleration saturated, 4 torso stabilising, 8 compliant, 16 stability off"),
+    ("mode", "flags", "decision flags: 1 margin-limited, 2 acceleration saturated, 4 torso stabilising, 8 compliant, 16 stability off, 32 watchdog holding, 64 a sensor reading refused"),
     ("sens_f_l", "N", "measured force, left leg"),
     ("sens_f_r", "N", "measured force, right leg"),
     ("sens_gps", "m/s", "last GPS speed"),

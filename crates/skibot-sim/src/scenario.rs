@@ -123,6 +123,13 @@ pub struct Scenario {
     pub rates: Rates,
     /// Simulation settings.
     pub sim: SimParams,
+    /// The link from the upper level to the lower level (fault injection; a perfect link by
+    /// default).
+    pub link: crate::faults::LinkParams,
+    /// Windows of failure (none by default).
+    pub faults: crate::faults::FaultParams,
+    /// The lower level's fallbacks: watchdog and sensor ranges.
+    pub lower: skibot_control::LowerParams,
     /// The time-optimal yardstick.
     pub optimal: crate::optimal::OptimalParams,
 }
@@ -196,6 +203,9 @@ impl Scenario {
             initial: InitialPose::default(),
             rates: Rates::default(),
             sim: SimParams::default(),
+            link: Default::default(),
+            faults: Default::default(),
+            lower: Default::default(),
             optimal: crate::optimal::OptimalParams::default(),
         }
     }
@@ -516,6 +526,22 @@ impl Scenario {
                 "rates.navigation_hz",
                 r.navigation_hz,
                 "must not exceed rates.control_hz",
+            );
+        }
+        self.link.check(&mut c);
+        self.faults.check(&mut c);
+        self.lower.check(&mut c);
+        // the watchdog must not bark at a healthy upper level
+        let period_ms = 1000.0 / r.navigation_hz;
+        if period_ms.is_finite() && self.lower.watchdog_ms < 1.5 * period_ms {
+            c.fail(
+                "lower.watchdog_ms",
+                self.lower.watchdog_ms,
+                &format!(
+                    "must be at least 1.5 upper-level periods ({:.0} ms at rates.navigation_hz = {})",
+                    1.5 * period_ms,
+                    r.navigation_hz
+                ),
             );
         }
         let control_hz = if r.control_hz.is_finite() && r.control_hz > 0.0 {

@@ -107,6 +107,15 @@ pub struct Summary {
     /// Why the run diverged, if it did.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+    /// Time the lower level's watchdog held the robot (no fresh command), s.
+    #[serde(default)]
+    pub watchdog_held_s: f64,
+    /// Sensor readings the lower level refused as outside their physical range.
+    #[serde(default)]
+    pub sensor_rejections: u64,
+    /// What the link between the levels did to the commands.
+    #[serde(default)]
+    pub link: crate::faults::LinkCounts,
 }
 
 /// Accumulates the summary's statistics tick by tick.
@@ -257,6 +266,9 @@ impl Tracker {
             gates: self.gates.clone(),
             ticks: self.ticks,
             error: self.error.clone(),
+            watchdog_held_s: 0.0,
+            sensor_rejections: 0,
+            link: Default::default(),
         }
     }
 }

@@ -45,6 +45,12 @@ struct SweepSummary {
     time_vs_optimal_max: Option<f64>,
     /// Mean share of each run with the target lost (navigation only).
     target_lost_fraction_mean: Option<f64>,
+    /// Runs in which the lower level's watchdog held the robot, and of those the ones that did
+    /// not fall (failed safe).
+    watchdog_runs: u64,
+    watchdog_runs_standing: u64,
+    /// Sensor readings refused, over all runs.
+    sensor_rejections: u64,
     invalid: u64,
 }
 
@@ -239,6 +245,9 @@ pub(crate) fn sweep(
         time_vs_optimal_mean: None,
         time_vs_optimal_max: None,
         target_lost_fraction_mean: None,
+        watchdog_runs: 0,
+        watchdog_runs_standing: 0,
+        sensor_rejections: 0,
         invalid: 0,
     };
     let (mut feasible_ok, mut valid) = (0u64, 0u64);
@@ -277,6 +286,11 @@ pub(crate) fn sweep(
                     n.time_vs_optimal_max = Some(n.time_vs_optimal_max.map_or(r, |m| m.max(r)));
                 }
                 n.time_beyond_half_fraction_mean += s.time_beyond_half_fraction;
+                if s.watchdog_held_s > 0.0 {
+                    n.watchdog_runs += 1;
+                    n.watchdog_runs_standing += u64::from(s.outcome != Outcome::Fell);
+                }
+                n.sensor_rejections += s.sensor_rejections;
                 if let Some(l) = s.target_lost_fraction {
                     lost.0 += l;
                     lost.1 += 1;

@@ -1,0 +1,220 @@
+//! What the lower level does when its inputs fail: a watchdog on the upper level's commands
+//! and a range check on every sensor reading (issue: the faults the two levels survive).
+
+use serde::{Deserialize, Serialize};
+use skibot_model::Checker;
+use skibot_msgs::{LowerCommand, SensorFrame};
+
+/// The lower level's fallbacks (scenario section `[lower]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LowerParams {
+    /// No fresh command for this long and the lower level holds a straight line in the
+    /// fallback stance until commands return, ms (200: six upper-level periods).
+    pub watchdog_ms: f64,
+    /// Stance height held by the watchdog, m (0.30, the paper's stance: moving the legs to
+    /// another stance when the commands stop would itself shake the robot).
+    pub fallback_stance_m: f64,
+    /// How fast the watchdog straightens the path, 1/m per s (0.1: a turn of 10 m radius
+    /// straightened in a second, at the pace the inclination can follow without lifting a
+    /// ski).
+    pub fallback_curvature_rate: f64,
+    /// Largest believable gyro rate, rad/s (20).
+    pub max_gyro_rate: f64,
+    /// Largest believable force on a ski, N (3000: 16 times the robot's weight).
+    pub max_force_n: f64,
+    /// Largest believable GPS speed, m/s (40).
+    pub max_speed_mps: f64,
+}
+
+impl Default for LowerParams {
+    fn default() -> Self {
+        Self {
+            watchdog_ms: 200.0,
+            fallback_stance_m: 0.30,
+            fallback_curvature_rate: 0.1,
+            max_gyro_rate: 20.0,
+            max_force_n: 3000.0,
+            max_speed_mps: 40.0,
+        }
+    }
+}
+
+impl LowerParams {
+    /// Checks every field.
+    pub fn check(&self, c: &mut Checker) {
+        c.within("lower.watchdog_ms", self.watchdog_ms, 10.0, 10_000.0);
+        c.positive("lower.fallback_stance_m", self.fallback_stance_m);
+        c.positive(
+            "lower.fallback_curvature_rate",
+            self.fallback_curvature_rate,
+        );
+        c.positive("lower.max_gyro_rate", self.max_gyro_rate);
+        c.positive("lower.max_force_n", self.max_force_n);
+        c.positive("lower.max_speed_mps", self.max_speed_mps);
+    }
+}
+
+/// The watchdog on the commands from the upper level.
+#[derive(Debug, Clone)]
+pub struct Watchdog {
+    p: LowerParams,
+    last_seq: u32,
+    last_fresh_t: f64,
+    held: bool,
+    /// The curvature followed in the last call, and its time.
+    curvature: f64,
+    last_t: f64,
+}
+
+impl Watchdog {
+    /// A watchdog that has seen no command yet (the first arrives at once in a healthy run).
+    pub fn new(p: &LowerParams) -> Self {
+        Self {
+            p: p.clone(),
+            last_seq: 0,
+            last_fresh_t: 0.0,
+            held: false,
+            curvature: 0.0,
+            last_t: 0.0,
+        }
+    }
+
+    /// The command to follow at `t`: the received one while it is fresh, else a path
+    /// straightened at `fallback_curvature_rate` in the fallback stance; `true` when holding.
+    pub fn filter(&mut self, t: f64, received: Option<&LowerCommand>) -> (LowerCommand, bool) {
+        if let Some(c) = received {
+            if c.seq != self.last_seq {
+                self.last_seq = c.seq;
+                self.last_fresh_t = t;
+            }
+        }
+        let dt = (t - self.last_t).max(0.0);
+        self.last_t = t;
+        self.held = received.is_none() || t - self.last_fresh_t > 1e-3 * self.p.watchdog_ms;
+        let out = match received {
+            Some(c) if !self.held => *c,
+            _ => {
+                let step = self.p.fallback_curvature_rate * dt;
+                LowerCommand {
+                    t,
+                    seq: self.last_seq,
+                    curvature: self.curvature - self.curvature.clamp(-step, step),
+                    stance_height: self.p.fallback_stance_m,
+                }
+            }
+        };
+        self.curvature = out.curvature;
+        (out, self.held)
+    }
+}
+
+/// Sensor readings outside their physical range are replaced by the last believable one.
+#[derive(Debug, Clone)]
+pub struct SensorGuard {
+    p: LowerParams,
+    last: Option<SensorFrame>,
+    /// Readings rejected so far.
+    pub rejected: u64,
+}
+
+impl SensorGuard {
+    /// A guard with no reading yet.
+    pub fn new(p: &LowerParams) -> Self {
+        Self {
+            p: p.clone(),
+            last: None,
+            rejected: 0,
+        }
+    }
+
+    /// `s` with every reading outside its range replaced by the last believable one (or a
+    /// neutral value before any); `true` if any was.
+    pub fn filter(&mut self, s: &SensorFrame) -> (SensorFrame, bool) {
+        let mut out = *s;
+        let prev = self.last.unwrap_or(SensorFrame {
+            t: s.t,
+            encoders: [0.0; 3],
+            gyro_rate: 0.0,
+            inclination: 0.0,
+            force: [0.0; 2],
+            gps_speed: 0.0,
+            gps_time: -1.0,
+            gps_fresh: false,
+        });
+        let mut bad = false;
+        let mut keep = |v: &mut f64, last: f64, limit: f64| {
+            if !(v.is_finite() && v.abs() <= limit) {
+                *v = last;
+                bad = true;
+            }
+        };
+        for k in 0..3 {
+            keep(&mut out.encoders[k], prev.encoders[k], std::f64::consts::PI);
+        }
+        keep(&mut out.gyro_rate, prev.gyro_rate, self.p.max_gyro_rate);
+        keep(
+            &mut out.inclination,
+            prev.inclination,
+            std::f64::consts::FRAC_PI_2,
+        );
+        for k in 0..2 {
+            keep(&mut out.force[k], prev.force[k], self.p.max_force_n);
+        }
+        keep(&mut out.gps_speed, prev.gps_speed, self.p.max_speed_mps);
+        if bad {
+            self.rejected += 1;
+            out.gps_fresh = out.gps_fresh && out.gps_speed == s.gps_speed;
+        }
+        self.last = Some(out);
+        (out, bad)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_watchdog_holds_a_straight_line_until_commands_return() {
+        let mut w = Watchdog::new(&LowerParams::default());
+        let c = |seq| LowerCommand {
+            t: 0.0,
+            seq,
+            curvature: 0.1,
+            stance_height: 0.3,
+        };
+        assert!(!w.filter(0.0, Some(&c(1))).1);
+        // the same command for 0.15 s: still fresh enough
+        assert!(!w.filter(0.15, Some(&c(1))).1);
+        let (held, on) = w.filter(0.25, Some(&c(1)));
+        // straightening from 0.1 1/m at 0.1 1/m per s: 0.1 s later, 0.09 1/m
+        assert!(on && (held.curvature - 0.09).abs() < 1e-9 && held.stance_height == 0.30);
+        let (held, _) = w.filter(1.5, Some(&c(1)));
+        assert_eq!(held.curvature, 0.0);
+        assert!(!w.filter(0.26, Some(&c(2))).1);
+        assert!(w.filter(0.0, None).1);
+    }
+
+    #[test]
+    fn readings_out_of_range_keep_the_last_believable_one() {
+        let mut g = SensorGuard::new(&LowerParams::default());
+        let mut s = SensorFrame {
+            t: 0.0,
+            encoders: [0.5, 0.5, 0.0],
+            gyro_rate: 0.1,
+            inclination: 0.05,
+            force: [90.0, 90.0],
+            gps_speed: 3.0,
+            gps_time: 0.0,
+            gps_fresh: true,
+        };
+        assert!(!g.filter(&s).1);
+        s.gyro_rate = f64::NAN;
+        s.force[1] = 1e9;
+        s.encoders[0] = 7.0;
+        let (f, bad) = g.filter(&s);
+        assert!(bad && f.gyro_rate == 0.1 && f.force[1] == 90.0 && f.encoders[0] == 0.5);
+        assert_eq!(g.rejected, 1);
+    }
+}
