@@ -11,6 +11,7 @@ pub mod feasibility;
 pub mod log;
 pub mod optimal;
 pub mod programme;
+pub mod realtime;
 pub mod scenario;
 pub mod summary;
 pub mod vision;
@@ -111,6 +112,8 @@ pub struct Simulation {
     stuck: Option<f64>,
     /// Ticks the watchdog held the robot.
     held_ticks: u64,
+    /// When set, the run is held to the wall clock.
+    pacer: Option<realtime::Pacer>,
 }
 
 impl Simulation {
@@ -195,6 +198,7 @@ impl Simulation {
             gps_hold: (0.0, -1.0),
             stuck: None,
             held_ticks: 0,
+            pacer: None,
             plant,
         }
     }
@@ -228,6 +232,13 @@ impl Simulation {
             self.stuck = None;
         }
         s
+    }
+
+    /// Holds [`Simulation::run`] to the wall clock (`--realtime`): the lower level at
+    /// `rates.control_hz`, the upper level at `rates.navigation_hz`; the summary then reports
+    /// each level's deadline statistics.
+    pub fn set_realtime(&mut self) {
+        self.pacer = Some(realtime::Pacer::new(self.dt));
     }
 
     /// What the link did so far.
@@ -452,7 +463,16 @@ impl Simulation {
             if self.interrupted() {
                 break Outcome::Interrupted;
             }
-            match self.step() {
+            let upper = self.upper_level_due();
+            let began = match self.pacer.as_mut() {
+                Some(p) => Some(p.wait(self.tick)),
+                None => None,
+            };
+            let stepped = self.step().map(|_| ());
+            if let (Some(p), Some(b)) = (self.pacer.as_mut(), began) {
+                p.record(self.tick.saturating_sub(1), b, upper);
+            }
+            match stepped {
                 Ok(_) => {}
                 Err(e) => {
                     self.tracker.error = Some(e.to_string());
@@ -506,6 +526,7 @@ impl Simulation {
         summary.watchdog_held_s = self.held_ticks as f64 * self.dt;
         summary.sensor_rejections = self.guard.rejected;
         summary.link = self.link.counts;
+        summary.realtime = self.pacer.as_ref().map(|p| p.report());
         Ok(summary)
     }
 }

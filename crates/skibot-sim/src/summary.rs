@@ -116,6 +116,9 @@ pub struct Summary {
     /// What the link between the levels did to the commands.
     #[serde(default)]
     pub link: crate::faults::LinkCounts,
+    /// Deadline statistics of each level, when the run was held to the wall clock.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub realtime: Option<crate::realtime::RealtimeReport>,
 }
 
 /// Accumulates the summary's statistics tick by tick.
@@ -269,6 +272,7 @@ impl Tracker {
             watchdog_held_s: 0.0,
             sensor_rejections: 0,
             link: Default::default(),
+            realtime: None,
         }
     }
 }

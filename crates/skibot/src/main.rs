@@ -54,6 +54,11 @@ enum Command {
         /// beside this run's (the paper's figs. 14 and 17).
         #[arg(long)]
         compare_torso: bool,
+        /// Hold the run to the wall clock: the lower level at rates.control_hz, the upper at
+        /// rates.navigation_hz (vision included); summary.json reports each level's deadline
+        /// misses and jitter.
+        #[arg(long)]
+        realtime: bool,
     },
     /// Draw the figures and index.html of a run directory again (optionally with the ZMP of a
     /// torso-locked run of the same scenario beside it).
@@ -441,6 +446,7 @@ fn run(
     no_log: bool,
     no_figures: bool,
     compare_torso: bool,
+    realtime: bool,
 ) -> Result<std::result::Result<(), Invalid>> {
     let (s, dir, name, terrain) = match prepared(scenario, preset_name, sets, seed) {
         Ok(v) => v,
@@ -454,6 +460,9 @@ fn run(
         .with_context(|| format!("writing {}/scenario.toml", out.display()))?;
     let mut sim = Simulation::new(&s, terrain);
     sim.set_interrupt(interrupt_flag());
+    if realtime {
+        sim.set_realtime();
+    }
     let bar = if quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -569,6 +578,21 @@ fn run(
         summary.time_s / wall.max(1e-9),
         out.display()
     );
+    if let Some(r) = summary.realtime {
+        for (name, d) in [("lower", r.lower), ("upper", r.upper)] {
+            eprintln!(
+                "{name} level: {} ticks, {} deadline misses, jitter p50 {:.0} / p99 {:.0} / max {:.0} us, work p50 {:.0} / p99 {:.0} / max {:.0} us",
+                d.ticks,
+                d.misses,
+                d.jitter_us[0],
+                d.jitter_us[1],
+                d.jitter_us[2],
+                d.work_us[0],
+                d.work_us[1],
+                d.work_us[2]
+            );
+        }
+    }
     Ok(Ok(()))
 }
 
@@ -725,6 +749,7 @@ fn main() -> ExitCode {
             sets,
             no_figures,
             compare_torso,
+            realtime,
         } => run(
             scenario.as_deref(),
             preset.as_deref(),
@@ -735,6 +760,7 @@ fn main() -> ExitCode {
             no_log,
             no_figures,
             compare_torso,
+            realtime,
         ),
         Command::Figures { dir, locked } => (|| {
             let s = match Scenario::read(&dir.join("scenario.toml")) {

@@ -742,3 +742,31 @@ fn a_resumed_sweep_equals_an_unbroken_one() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
 }
+
+/// `run --realtime` holds the run to the wall clock and reports each level's deadlines (the
+/// figures themselves depend on the machine: docs/realtime.md).
+#[test]
+fn a_realtime_run_keeps_the_wall_clock_and_reports_its_deadlines() {
+    let d = tmp("realtime");
+    let started = std::time::Instant::now();
+    let o = skibot(&[
+        "run",
+        "--out",
+        d.join("run").to_str().unwrap(),
+        "--quiet",
+        "--no-log",
+        "--no-figures",
+        "--realtime",
+        "--set",
+        "sim.duration_s=0.3",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // paced: it cannot be done before the simulated time has passed on the wall clock
+    assert!(started.elapsed().as_secs_f64() >= 0.29);
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let r = &s["realtime"];
+    assert_eq!(r["lower"]["ticks"], 300, "{r}");
+    let upper = r["upper"]["ticks"].as_u64().unwrap();
+    assert!((9..=10).contains(&upper), "{r}");
+    assert!(r["lower"]["jitter_us"][2].as_f64().unwrap() >= 0.0);
+}
