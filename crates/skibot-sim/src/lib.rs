@@ -238,7 +238,8 @@ impl Simulation {
     /// `rates.control_hz`, the upper level at `rates.navigation_hz`; the summary then reports
     /// each level's deadline statistics.
     pub fn set_realtime(&mut self) {
-        self.pacer = Some(realtime::Pacer::new(self.dt));
+        let upper = 1.0 / self.scenario.rates.navigation_hz;
+        self.pacer = Some(realtime::Pacer::new(self.dt, upper));
     }
 
     /// What the link did so far.

@@ -16,7 +16,8 @@ const BINS: usize = 20_000;
 pub struct Deadlines {
     /// Ticks of this level.
     pub ticks: u64,
-    /// Ticks whose work ended after the next tick's start.
+    /// Ticks whose work ended after their deadline: the next control tick's start for the
+    /// lower level, the next upper-level step's for the upper level.
     pub misses: u64,
     /// Lateness of the tick's start against its schedule, us: median, 99th percentile, largest.
     pub jitter_us: [f64; 3],
@@ -75,16 +76,19 @@ impl Histogram {
 #[derive(Debug, Clone)]
 pub struct Pacer {
     dt: f64,
+    upper_period: f64,
     start: Option<Instant>,
     jitter: [Histogram; 2],
     work: [Histogram; 2],
 }
 
 impl Pacer {
-    /// A pacer for ticks of `dt` seconds (buffers grown here, not in the loop).
-    pub fn new(dt: f64) -> Self {
+    /// A pacer for ticks of `dt` seconds and upper-level steps every `upper_period` seconds
+    /// (buffers grown here, not in the loop).
+    pub fn new(dt: f64, upper_period: f64) -> Self {
         Self {
             dt,
+            upper_period,
             start: None,
             jitter: [Histogram::new(), Histogram::new()],
             work: [Histogram::new(), Histogram::new()],
@@ -123,14 +127,16 @@ impl Pacer {
         let next = self.due(tick + 1);
         let late = began.saturating_duration_since(due).as_secs_f64() * 1e6;
         let work = done.saturating_duration_since(began).as_secs_f64() * 1e6;
-        let missed = done > next;
-        for level in [0usize, 1] {
-            if level == 1 && !upper {
-                continue;
-            }
-            self.jitter[level].add(late);
-            self.work[level].add(work);
-            self.jitter[level].misses += u64::from(missed);
+        self.jitter[0].add(late);
+        self.work[0].add(work);
+        self.jitter[0].misses += u64::from(done > next);
+        if upper {
+            // in one process the upper level's work is done inside a control tick: its deadline
+            // is its next step
+            let upper_next = due + Duration::from_secs_f64(self.upper_period);
+            self.jitter[1].add(late);
+            self.work[1].add(work);
+            self.jitter[1].misses += u64::from(done > upper_next);
         }
     }
 
