@@ -80,6 +80,16 @@ impl Log {
         Ok(Self { names, columns })
     }
 
+    /// The column names, in the log's order.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Rows in the log.
+    pub fn rows(&self) -> usize {
+        self.columns.first().map_or(0, Vec::len)
+    }
+
     /// A column by name (empty when absent).
     pub fn col(&self, name: &str) -> &[f64] {
         self.names

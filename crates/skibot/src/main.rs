@@ -344,6 +344,36 @@ fn gate_marks(s: &Scenario) -> Vec<skibot_report::Mark> {
         .collect()
 }
 
+/// Writes `DIR/run.mcap` from the run's log (whole, under a temporary name then renamed).
+fn write_mcap(out: &Path, s: &Scenario, terrain: &skibot_world::Terrain) -> Result<()> {
+    let log = skibot_report::Log::read(&out.join("log.csv"))?;
+    let fences: Vec<skibot_mcap::Fence> = gate_marks(s)
+        .iter()
+        .map(|m| skibot_mcap::Fence {
+            x: m.x,
+            y: m.y,
+            blue: m.blue,
+        })
+        .collect();
+    let ground = |x: f64, y: f64| terrain.height(x, y);
+    let scene = skibot_mcap::Scene {
+        fences: &fences,
+        fence: [s.course.gate_width_m, s.course.gate_height_m],
+        ski_length: s.ski.length_m,
+        torso_length: s.robot.torso_length_m,
+        extent: terrain.extent,
+        ground: &ground,
+        every_s: 1.0 / s.rates.navigation_hz,
+    };
+    let path = out.join("run.mcap");
+    let tmp = out.join(format!(".run.mcap.{}.tmp", std::process::id()));
+    let f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    skibot_mcap::write(std::io::BufWriter::new(f), &log, &scene)
+        .with_context(|| format!("writing {}", path.display()))?;
+    std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
 /// Draws a run directory's figures and index.html.
 fn figures(
     dir: &Path,
@@ -517,6 +547,9 @@ fn run(
         None if optimal_path.exists() => std::fs::remove_file(&optimal_path)
             .with_context(|| format!("removing {}", optimal_path.display()))?,
         None => {}
+    }
+    if !no_log {
+        write_mcap(out, &s, &sim.plant.model.terrain)?;
     }
     if summary.outcome == skibot_sim::Outcome::Interrupted {
         eprintln!(

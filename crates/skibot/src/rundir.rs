@@ -12,8 +12,9 @@ use crate::Invalid;
 const LOCK: &str = ".skibot-run.lock";
 
 /// What a run writes at the top of its folder (besides the figures).
-const OUTPUTS: [&str; 6] = [
+const OUTPUTS: [&str; 7] = [
     "log.csv",
+    "run.mcap",
     "summary.json",
     "optimal.json",
     "index.html",

@@ -770,3 +770,66 @@ fn a_realtime_run_keeps_the_wall_clock_and_reports_its_deadlines() {
     assert!((9..=10).contains(&upper), "{r}");
     assert!(r["lower"]["jitter_us"][2].as_f64().unwrap() >= 0.0);
 }
+
+/// Every run with a log also writes `run.mcap` (Foxglove schemas), read back here with the
+/// `mcap` Python reader: topics, schemas, message counts against the log, time order.
+#[test]
+fn a_run_writes_an_mcap_file_that_reads_back() {
+    let d = tmp("mcap");
+    let out = d.join("run");
+    let o = skibot(&[
+        "run",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--no-figures",
+        "--set",
+        "sim.duration_s=2.0",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tools/mcap_check/read_run.py"
+    );
+    let r = Command::new("python3")
+        .arg(script)
+        .arg(out.join("run.mcap"))
+        .output()
+        .expect("python3 runs");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let rows = std::fs::read_to_string(out.join("log.csv"))
+        .unwrap()
+        .lines()
+        .count() as u64
+        - 1;
+    let t = &v["topics"];
+    assert_eq!(t["/skibot/log"]["schema"], "skibot.LogRow");
+    assert_eq!(t["/skibot/log"]["count"], rows);
+    assert_eq!(t["/tf"]["schema"], "foxglove.FrameTransform");
+    assert_eq!(t["/skibot/scene"]["schema"], "foxglove.SceneUpdate");
+    // the slope and gates once, then the robot with every transform
+    assert_eq!(
+        t["/skibot/scene"]["count"].as_u64().unwrap(),
+        t["/tf"]["count"].as_u64().unwrap() + 1
+    );
+    assert!(t["/tf"]["count"].as_u64().unwrap() >= 40, "{v}");
+    assert_eq!(v["ordered"], true);
+    assert_eq!(
+        v["entities"],
+        serde_json::json!(["gates", "robot", "slope"])
+    );
+    // --no-log writes neither
+    let out2 = d.join("nolog");
+    let o = skibot(&[
+        "run",
+        "--out",
+        out2.to_str().unwrap(),
+        "--quiet",
+        "--no-log",
+        "--set",
+        "sim.duration_s=1.0",
+    ]);
+    assert!(o.status.success());
+    assert!(!out2.join("run.mcap").exists());
+}

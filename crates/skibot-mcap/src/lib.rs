@@ -1,0 +1,329 @@
+//! A run as an MCAP file (`run.mcap`) with Foxglove's schemas, for Foxglove or Lichtblick:
+//!
+//! | topic | schema (JSON) | what |
+//! |---|---|---|
+//! | `/skibot/log` | `skibot.LogRow` | every row of `log.csv`, each column a number (docs/model.md, Log) |
+//! | `/tf` | `foxglove.FrameTransform` | `world` to `robot`: the robot's path position on the snow and heading |
+//! | `/skibot/scene` | `foxglove.SceneUpdate` | at 0 s the slope (a triangle mesh with its bumps) and the gates' fences; then the robot's skis, legs, pelvis and torso in `robot` from the logged state |
+//!
+//! Log time is the simulated time. The world frame is the scenario's: x down the fall line,
+//! y to the left, z up.
+
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
+
+use serde_json::{json, Value};
+use skibot_report::Log;
+
+/// Errors writing the file.
+#[derive(Debug, thiserror::Error)]
+pub enum McapError {
+    /// The MCAP writer failed.
+    #[error("writing MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// The log lacks a column the scene needs.
+    #[error("the log has no column `{0}`")]
+    Column(&'static str),
+}
+
+/// A gate's fence.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fence {
+    /// Position, m.
+    pub x: f64,
+    /// Position, m.
+    pub y: f64,
+    /// Blue (else red).
+    pub blue: bool,
+}
+
+/// What the file shows besides the log.
+pub struct Scene<'a> {
+    /// The fences.
+    pub fences: &'a [Fence],
+    /// Fence width and height, m.
+    pub fence: [f64; 2],
+    /// Ski length, m.
+    pub ski_length: f64,
+    /// Torso length, m.
+    pub torso_length: f64,
+    /// The slope's extent `[x0, x1, y0, y1]`, m, and its height.
+    pub extent: [f64; 4],
+    /// Height of the snow at `(x, y)`, m.
+    pub ground: &'a dyn Fn(f64, f64) -> f64,
+    /// Period of the robot's scene updates and transforms, s (1/30: the camera's rate).
+    pub every_s: f64,
+}
+
+fn stamp(t: f64) -> Value {
+    let t = t.max(0.0);
+    let sec = t.floor();
+    json!({"sec": sec as u64, "nsec": ((t - sec) * 1e9).round().min(999_999_999.0) as u64})
+}
+
+fn quat_yaw(a: f64) -> Value {
+    json!({"x": 0.0, "y": 0.0, "z": (0.5 * a).sin(), "w": (0.5 * a).cos()})
+}
+
+fn quat_roll(a: f64) -> Value {
+    json!({"x": (0.5 * a).sin(), "y": 0.0, "z": 0.0, "w": (0.5 * a).cos()})
+}
+
+fn pose(p: [f64; 3], q: Value) -> Value {
+    json!({"position": {"x": p[0], "y": p[1], "z": p[2]}, "orientation": q})
+}
+
+fn cube(p: [f64; 3], q: Value, size: [f64; 3], rgba: [f64; 4]) -> Value {
+    json!({
+        "pose": pose(p, q),
+        "size": {"x": size[0], "y": size[1], "z": size[2]},
+        "color": {"r": rgba[0], "g": rgba[1], "b": rgba[2], "a": rgba[3]},
+    })
+}
+
+fn entity(
+    t: f64,
+    frame: &str,
+    id: &str,
+    cubes: Vec<Value>,
+    lines: Vec<Value>,
+    tris: Vec<Value>,
+) -> Value {
+    json!({
+        "timestamp": stamp(t), "frame_id": frame, "id": id,
+        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": true, "metadata": [],
+        "arrows": [], "cubes": cubes, "spheres": [], "cylinders": [], "lines": lines,
+        "triangles": tris, "texts": [], "models": [],
+    })
+}
+
+/// A JSON schema that names the fields of a Foxglove message (the schema name identifies the
+/// message to Foxglove; the fields are the ones written here).
+fn schema(title: &str, fields: &[&str]) -> Vec<u8> {
+    let props: serde_json::Map<String, Value> =
+        fields.iter().map(|f| (f.to_string(), json!({}))).collect();
+    serde_json::to_vec(&json!({"title": title, "type": "object", "properties": props}))
+        .unwrap_or_default()
+}
+
+/// Writes `log` and `scene` as MCAP into `out`.
+pub fn write<W: Write + Seek>(out: W, log: &Log, scene: &Scene) -> Result<(), McapError> {
+    let mut w = mcap::WriteOptions::new()
+        .compression(None)
+        .profile("")
+        .create(out)?;
+    let none = BTreeMap::new();
+    // schemas and channels
+    let mut row_props = serde_json::Map::new();
+    for n in log.names() {
+        row_props.insert(n.clone(), json!({"type": "number"}));
+    }
+    let row_schema = serde_json::to_vec(&json!({
+        "title": "skibot.LogRow", "type": "object", "properties": row_props
+    }))
+    .unwrap_or_default();
+    let s_row = w.add_schema("skibot.LogRow", "jsonschema", &row_schema)?;
+    let s_tf = w.add_schema(
+        "foxglove.FrameTransform",
+        "jsonschema",
+        &schema(
+            "foxglove.FrameTransform",
+            &[
+                "timestamp",
+                "parent_frame_id",
+                "child_frame_id",
+                "translation",
+                "rotation",
+            ],
+        ),
+    )?;
+    let s_scene = w.add_schema(
+        "foxglove.SceneUpdate",
+        "jsonschema",
+        &schema("foxglove.SceneUpdate", &["deletions", "entities"]),
+    )?;
+    let c_row = w.add_channel(s_row, "/skibot/log", "json", &none)?;
+    let c_tf = w.add_channel(s_tf, "/tf", "json", &none)?;
+    let c_scene = w.add_channel(s_scene, "/skibot/scene", "json", &none)?;
+    let mut seq = [0u32; 3];
+    let mut put = |w: &mut mcap::Writer<W>, ch: u16, k: usize, t: f64, v: &Value| {
+        seq[k] += 1;
+        let ns = (t.max(0.0) * 1e9).round() as u64;
+        let data = serde_json::to_vec(v).unwrap_or_default();
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: seq[k],
+                log_time: ns,
+                publish_time: ns,
+            },
+            &data,
+        )
+    };
+    // the slope and the gates, once
+    put(&mut w, c_scene, 2, 0.0, &static_scene(scene))?;
+    let col = |name: &'static str| {
+        let c = log.col(name);
+        if c.len() == log.rows() {
+            Ok(c)
+        } else {
+            Err(McapError::Column(name))
+        }
+    };
+    let (t, x, y, phi) = (col("t")?, col("x")?, col("y")?, col("phi")?);
+    let (qy, qz, roll, torso) = (col("q_y")?, col("q_z")?, col("q_roll")?, col("q_torso")?);
+    let cp = [
+        col("cp_l_y")?,
+        col("cp_l_z")?,
+        col("cp_r_y")?,
+        col("cp_r_z")?,
+    ];
+    let names = log.names();
+    let mut next = f64::NEG_INFINITY;
+    for i in 0..log.rows() {
+        let mut row = serde_json::Map::new();
+        for n in names {
+            let v = log.col(n)[i];
+            row.insert(
+                n.clone(),
+                if v.is_finite() { json!(v) } else { Value::Null },
+            );
+        }
+        put(&mut w, c_row, 0, t[i], &Value::Object(row))?;
+        if t[i] + 1e-9 < next {
+            continue;
+        }
+        next = t[i] + scene.every_s;
+        let z = (scene.ground)(x[i], y[i]);
+        let tf = json!({
+            "timestamp": stamp(t[i]), "parent_frame_id": "world", "child_frame_id": "robot",
+            "translation": {"x": x[i], "y": y[i], "z": z}, "rotation": quat_yaw(phi[i]),
+        });
+        put(&mut w, c_tf, 1, t[i], &tf)?;
+        let robot = robot_entity(
+            t[i],
+            [qy[i], qz[i], roll[i], torso[i]],
+            [cp[0][i], cp[1][i], cp[2][i], cp[3][i]],
+            scene,
+        );
+        put(
+            &mut w,
+            c_scene,
+            2,
+            t[i],
+            &json!({"deletions": [], "entities": [robot]}),
+        )?;
+    }
+    w.finish()?;
+    Ok(())
+}
+
+/// The slope as a triangle mesh (a 1 m grid with its bumps) and the fences on their poles.
+fn static_scene(s: &Scene) -> Value {
+    let [x0, x1, y0, y1] = s.extent;
+    let (nx, ny) = (
+        ((x1 - x0) / 1.0).ceil().clamp(1.0, 400.0) as usize,
+        ((y1 - y0) / 1.0).ceil().clamp(1.0, 100.0) as usize,
+    );
+    let p = |i: usize, j: usize| {
+        let (x, y) = (
+            x0 + (x1 - x0) * i as f64 / nx as f64,
+            y0 + (y1 - y0) * j as f64 / ny as f64,
+        );
+        json!({"x": x, "y": y, "z": (s.ground)(x, y)})
+    };
+    let mut points = Vec::with_capacity(6 * nx * ny);
+    for i in 0..nx {
+        for j in 0..ny {
+            for (a, b) in [
+                (i, j),
+                (i + 1, j),
+                (i + 1, j + 1),
+                (i, j),
+                (i + 1, j + 1),
+                (i, j + 1),
+            ] {
+                points.push(p(a, b));
+            }
+        }
+    }
+    let snow = json!({
+        "pose": pose([0.0; 3], quat_yaw(0.0)), "points": points,
+        "color": {"r": 0.93, "g": 0.95, "b": 1.0, "a": 1.0}, "colors": [], "indices": [],
+    });
+    let mut cubes = Vec::new();
+    for f in s.fences {
+        let g = (s.ground)(f.x, f.y);
+        let rgba = if f.blue {
+            [0.05, 0.25, 0.8, 1.0]
+        } else {
+            [0.8, 0.08, 0.08, 1.0]
+        };
+        // the panel faces uphill (its normal along x), its bottom 5 cm above the snow
+        cubes.push(cube(
+            [f.x, f.y, g + 0.05 + 0.5 * s.fence[1]],
+            quat_yaw(0.0),
+            [0.01, s.fence[0], s.fence[1]],
+            rgba,
+        ));
+        for side in [-0.5, 0.5] {
+            cubes.push(cube(
+                [f.x, f.y + side * s.fence[0], g + 0.6],
+                quat_yaw(0.0),
+                [0.02, 0.02, 1.2],
+                [0.5, 0.5, 0.55, 1.0],
+            ));
+        }
+    }
+    json!({"deletions": [], "entities": [
+        entity(0.0, "world", "slope", vec![], vec![], vec![snow]),
+        entity(0.0, "world", "gates", cubes, vec![], vec![]),
+    ]})
+}
+
+/// The robot in its frame: skis at the contact points, legs to the pelvis, pelvis and torso
+/// rolled (q = [y, z, roll, torso], contacts = left y, z, right y, z; the lateral plane is the
+/// frame's y-z plane).
+fn robot_entity(t: f64, q: [f64; 4], cp: [f64; 4], s: &Scene) -> Value {
+    let [qy, qz, roll, torso] = q;
+    let grey = [0.35, 0.37, 0.4, 1.0];
+    let mut cubes = vec![
+        cube(
+            [0.0, cp[0], cp[1] + 0.01],
+            quat_yaw(0.0),
+            [s.ski_length, 0.07, 0.02],
+            [0.9, 0.5, 0.1, 1.0],
+        ),
+        cube(
+            [0.0, cp[2], cp[3] + 0.01],
+            quat_yaw(0.0),
+            [s.ski_length, 0.07, 0.02],
+            [0.9, 0.5, 0.1, 1.0],
+        ),
+        cube([0.0, qy, qz], quat_roll(roll), [0.12, 0.32, 0.08], grey),
+    ];
+    // the torso stands up from the pelvis, rolled by the pelvis's roll and its own angle
+    let a = roll + torso;
+    let half = 0.5 * s.torso_length;
+    cubes.push(cube(
+        [0.0, qy - half * a.sin(), qz + half * a.cos()],
+        quat_roll(a),
+        [0.08, 0.08, s.torso_length],
+        [0.2, 0.22, 0.25, 1.0],
+    ));
+    // the legs: from the pelvis's ends to the skis
+    let (hw_y, hw_z) = (0.15 * roll.cos(), 0.15 * roll.sin());
+    let leg = |from: [f64; 2], to: [f64; 2]| {
+        json!({
+            "type": 0, "pose": pose([0.0; 3], quat_yaw(0.0)), "thickness": 0.03,
+            "scale_invariant": false,
+            "points": [{"x": 0.0, "y": from[0], "z": from[1]}, {"x": 0.0, "y": to[0], "z": to[1]}],
+            "color": {"r": 0.25, "g": 0.27, "b": 0.3, "a": 1.0}, "colors": [], "indices": [],
+        })
+    };
+    let lines = vec![
+        leg([qy + hw_y, qz + hw_z], [cp[0], cp[1] + 0.02]),
+        leg([qy - hw_y, qz - hw_z], [cp[2], cp[3] + 0.02]),
+    ];
+    entity(t, "robot", "robot", cubes, lines, vec![])
+}
