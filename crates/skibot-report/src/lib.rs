@@ -418,6 +418,87 @@ pub fn write_line_figure(
     Ok(())
 }
 
+/// The run's summary as a table a reader takes in at a glance: outcome, gates, times, stability,
+/// with units and sensible rounding (empty when the summary does not parse).
+pub fn summary_table(summary_json: &str) -> String {
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(summary_json) else {
+        return String::new();
+    };
+    let num = |k: &str| v.get(k).and_then(|x| x.as_f64());
+    let mut rows: Vec<(String, String)> = Vec::new();
+    let mut row = |name: &str, value: String| rows.push((name.to_string(), value));
+    if let Some(o) = v.get("outcome").and_then(|x| x.as_str()) {
+        row("outcome", o.replace('_', " "));
+    }
+    if let (Some(p), Some(t)) = (v.get("gates_passed"), v.get("gates_total")) {
+        row("gates passed", format!("{p} of {t}"));
+    }
+    let fixed = |x: f64, d: usize, unit: &str| format!("{x:.d$} {unit}").trim_end().to_string();
+    for (k, name, d, unit, scale) in [
+        ("time_s", "time", 2, "s", 1.0),
+        ("optimal_time_s", "quickest line", 2, "s", 1.0),
+        ("distance_m", "distance", 1, "m", 1.0),
+        ("max_speed_mps", "top speed", 2, "m/s", 1.0),
+        ("final_speed_mps", "final speed", 2, "m/s", 1.0),
+        (
+            "max_zmp_deviation_ratio",
+            "true CoP, largest (of b_sr)",
+            2,
+            "",
+            1.0,
+        ),
+        (
+            "time_beyond_half_fraction",
+            "time beyond half the support",
+            1,
+            "%",
+            100.0,
+        ),
+        (
+            "model_max_zmp_deviation_ratio",
+            "model ZMP, largest (of b_sr)",
+            2,
+            "",
+            1.0,
+        ),
+        ("min_stability_index", "stability index, least", 2, "", 1.0),
+        ("max_ski_force_n", "largest ski force", 0, "N", 1.0),
+        ("target_lost_fraction", "target lost", 1, "%", 100.0),
+        ("watchdog_held_s", "watchdog held", 2, "s", 1.0),
+    ] {
+        if let Some(x) = num(k) {
+            row(name, fixed(x * scale, d, unit));
+        }
+    }
+    if let Some(r) = num("time_vs_optimal") {
+        row(
+            "time over the quickest line",
+            format!("{:+.1} %", 100.0 * (r - 1.0)),
+        );
+    }
+    if let Some(f) = v.get("course_feasible").and_then(|x| x.as_bool()) {
+        row("course feasible", if f { "yes" } else { "no" }.to_string());
+    }
+    if let Some(s) = v.get("seed") {
+        row("seed", s.to_string());
+    }
+    let esc = |s: &str| {
+        s.replace('&', "&amp;")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;")
+    };
+    let mut html = String::from("<table class=\"summary\">\n");
+    for (k, val) in rows {
+        html.push_str(&format!(
+            "<tr><td>{}</td><td class=\"v\">{}</td></tr>\n",
+            esc(&k),
+            esc(&val)
+        ));
+    }
+    html.push_str("</table>\n");
+    html
+}
+
 /// Writes `index.html`: the summary beside the figures.
 pub fn write_index(
     dir: &Path,
@@ -431,8 +512,9 @@ pub fn write_index(
             .replace('>', "&gt;")
     };
     let mut html = format!(
-        "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>{t}</title>\n<style>body{{font-family:sans-serif;margin:1.5em;max-width:1100px}} pre{{background:#f4f4f4;padding:1em;float:right;width:300px;margin-left:1em;font-size:11px}} img{{max-width:760px;display:block;margin-bottom:1em}}</style></head><body>\n<h1>{t}</h1>\n<pre>{s}</pre>\n",
+        "<!doctype html>\n<html><head><meta charset=\"utf-8\"><title>{t}</title>\n<style>body{{font-family:sans-serif;margin:1.5em;max-width:1100px}} table.summary{{float:right;margin-left:1em;border-collapse:collapse;font-size:13px}} table.summary td{{padding:2px 8px;border-bottom:1px solid #ddd}} table.summary td.v{{text-align:right;font-variant-numeric:tabular-nums}} pre{{background:#f4f4f4;padding:1em;font-size:11px}} img{{max-width:760px;display:block;margin-bottom:1em}}</style></head><body>\n<h1>{t}</h1>\n{table}<details><summary>summary.json</summary><pre>{s}</pre></details>\n",
         t = esc(title),
+        table = summary_table(summary_json),
         s = esc(summary_json)
     );
     for f in figures {
@@ -470,4 +552,30 @@ pub fn write_index(
         source,
     })?;
     Ok(path)
+}
+
+#[cfg(test)]
+mod summary_table_tests {
+    use super::summary_table;
+
+    #[test]
+    fn the_summary_reads_as_a_table_with_units() {
+        let t = summary_table(
+            r#"{"outcome":"missed_gate","gates_passed":3,"gates_total":4,"time_s":18.8319999,
+               "max_zmp_deviation_ratio":0.4312,"time_beyond_half_fraction":0.0123,
+               "time_vs_optimal":1.0332,"course_feasible":true,"seed":7}"#,
+        );
+        for want in [
+            "missed gate",
+            "3 of 4",
+            "18.83 s",
+            "0.43",
+            "1.2 %",
+            "+3.3 %",
+            "yes",
+        ] {
+            assert!(t.contains(want), "{want} not in {t}");
+        }
+        assert_eq!(summary_table("not json"), "");
+    }
 }
