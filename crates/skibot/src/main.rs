@@ -70,8 +70,11 @@ enum Command {
         locked: Option<PathBuf>,
     },
     /// Run a scenario over many seeds in parallel (noise, terrain and generated courses all
-    /// follow the seed) and summarise the runs.
+    /// follow the seed) and summarise the runs; `sweep merge` joins shards.
+    #[command(args_conflicts_with_subcommands = true)]
     Sweep {
+        #[command(subcommand)]
+        command: Option<SweepCommand>,
         /// Scenario file (TOML); omit for the built-in default.
         scenario: Option<PathBuf>,
         /// Run a built-in scenario instead.
@@ -96,6 +99,10 @@ enum Command {
         /// only the others are made (the scenario must be the one it was started with).
         #[arg(long)]
         resume: bool,
+        /// Run only shard K of N (`K/N`, K from 0): the seeds whose offset from --first leaves
+        /// K when divided by N, so that N machines share a sweep; `sweep merge` joins them.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
     },
     /// Compute the quickest line through the gates for this robot (its turn limits against its
     /// speed, the slope's gain, friction and drag, the edge changes) and write optimal.json and
@@ -145,6 +152,21 @@ enum ScenarioCommand {
     Check {
         /// Scenario file (TOML).
         scenario: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Join sweeps of the same scenario (shards, or sweeps of other seeds) into one: runs.csv,
+    /// sweep.json, runs.jsonl and sweep.toml in OUT, as one sweep of all their seeds would
+    /// have written them.
+    Merge {
+        /// Sweep directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
     },
 }
 
@@ -805,6 +827,11 @@ fn main() -> ExitCode {
             Ok(Ok(()))
         })(),
         Command::Sweep {
+            command: Some(SweepCommand::Merge { dirs, out }),
+            ..
+        } => sweep::merge(&dirs, &out),
+        Command::Sweep {
+            command: None,
             scenario,
             preset,
             seeds,
@@ -813,14 +840,19 @@ fn main() -> ExitCode {
             sets,
             quiet,
             resume,
-        } => sweep::sweep(
-            scenario_for(scenario.as_deref(), preset.as_deref(), &sets),
-            first,
-            seeds,
-            &out,
-            quiet,
-            resume,
-        ),
+            shard,
+        } => match sweep::parse_shard(shard.as_deref()) {
+            Ok(shard) => sweep::sweep(
+                scenario_for(scenario.as_deref(), preset.as_deref(), &sets),
+                first,
+                seeds,
+                &out,
+                quiet,
+                resume,
+                shard,
+            ),
+            Err(e) => Ok(Err(e)),
+        },
         Command::Optimal {
             scenario,
             preset,

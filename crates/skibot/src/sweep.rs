@@ -91,6 +91,7 @@ pub(crate) fn sweep(
     out: &Path,
     quiet: bool,
     resume: bool,
+    shard: (u64, u64),
 ) -> Result<std::result::Result<(), Invalid>> {
     let (base, dir, name) = match loaded {
         Ok(v) => v,
@@ -142,7 +143,9 @@ pub(crate) fn sweep(
                         .summary
                         .as_ref()
                         .is_none_or(|s| s.outcome != Outcome::Interrupted);
-                    if complete && (first..first + count).contains(&r.seed) {
+                    let mine = (first..first + count).contains(&r.seed)
+                        && (r.seed - first) % shard.1 == shard.0;
+                    if complete && mine {
                         done.insert(r.seed, r);
                     }
                 }
@@ -185,8 +188,9 @@ pub(crate) fn sweep(
     // runs not started when the sweep is interrupted are left out; those under way stop with
     // outcome `interrupted`
     bar.inc(kept as u64);
+    let (k, n_shards) = shard;
     let todo: Vec<u64> = (first..first + count)
-        .filter(|s| !done.contains_key(s))
+        .filter(|s| (s - first) % n_shards == k && !done.contains_key(s))
         .collect();
     let made: Vec<Row> = todo
         .into_par_iter()
@@ -216,6 +220,30 @@ pub(crate) fn sweep(
     let interrupted = stop.load(Ordering::Relaxed);
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
+    write_results(out, &base.name, first, &rows, interrupted)?;
+    eprintln!(
+        "{} runs in {wall:.1} s on {} threads (written to {})",
+        rows.len(),
+        rayon::current_num_threads(),
+        out.display()
+    );
+    if interrupted {
+        eprintln!("interrupted: {} of {count} runs made", rows.len());
+        claim.release();
+        std::process::exit(crate::INTERRUPTED.into());
+    }
+    Ok(Ok(()))
+}
+
+/// Writes `runs.csv` and `sweep.json` for `rows` (sorted by seed) into `out`, and prints the
+/// summary.
+fn write_results(
+    out: &Path,
+    scenario: &str,
+    first: u64,
+    rows: &[Row],
+    interrupted: bool,
+) -> Result<()> {
     // written under a temporary name and renamed when whole
     let path = out.join("runs.csv");
     let tmp = out.join(format!(".runs.csv.{}.tmp", std::process::id()));
@@ -224,7 +252,7 @@ pub(crate) fn sweep(
     );
     writeln!(w, "seed,outcome,gates_passed,gates_total,course_feasible,time_s,distance_m,max_speed_mps,max_zmp_deviation_ratio,model_max_zmp_deviation_ratio,time_beyond_half_fraction,min_clearance_m,max_ski_force_n,optimal_time_s,time_vs_optimal,error")?;
     let mut n = SweepSummary {
-        scenario: base.name.clone(),
+        scenario: scenario.to_string(),
         runs: rows.len() as u64,
         interrupted,
         first_seed: first,
@@ -253,7 +281,7 @@ pub(crate) fn sweep(
     let (mut feasible_ok, mut valid) = (0u64, 0u64);
     let mut vs_optimal = (0.0, 0u64);
     let mut lost = (0.0, 0u64);
-    for r in &rows {
+    for r in rows {
         match &r.summary {
             Some(s) => {
                 valid += 1;
@@ -354,16 +382,111 @@ pub(crate) fn sweep(
     let json = serde_json::to_string_pretty(&n)?;
     crate::rundir::write_atomic(out.join("sweep.json"), format!("{json}\n"))?;
     println!("{json}");
+    Ok(())
+}
+
+/// `--shard K/N` as `(K, N)`; none is `(0, 1)`.
+pub(crate) fn parse_shard(text: Option<&str>) -> std::result::Result<(u64, u64), Invalid> {
+    let Some(t) = text else {
+        return Ok((0, 1));
+    };
+    let bad = || {
+        Invalid(format!(
+            "--shard {t}: expected K/N with 0 <= K < N <= 10000 (for example 0/4)"
+        ))
+    };
+    let (k, n) = t.split_once('/').ok_or_else(bad)?;
+    let (k, n): (u64, u64) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if n == 0 || n > 10_000 || k >= n {
+        return Err(bad());
+    }
+    Ok((k, n))
+}
+
+/// `sweep merge DIR... --out OUT`: the sweeps' journals joined, as one sweep of all their
+/// seeds.
+pub(crate) fn merge(dirs: &[PathBuf], out: &Path) -> Result<std::result::Result<(), Invalid>> {
+    let mut scenario: Option<(String, PathBuf)> = None;
+    let mut rows: std::collections::BTreeMap<u64, (Row, String)> = Default::default();
+    for d in dirs {
+        let toml_path = d.join("sweep.toml");
+        let text = match std::fs::read_to_string(&toml_path) {
+            Ok(t) => t,
+            Err(e) => {
+                return Ok(Err(Invalid(format!(
+                    "{}: {e} (not a sweep directory)",
+                    toml_path.display()
+                ))))
+            }
+        };
+        match &scenario {
+            Some((t, first)) if *t != text => {
+                return Ok(Err(Invalid(format!(
+                    "{} is another scenario than {}: only sweeps of one scenario merge",
+                    toml_path.display(),
+                    first.display()
+                ))))
+            }
+            Some(_) => {}
+            None => scenario = Some((text, toml_path.clone())),
+        }
+        let journal = d.join("runs.jsonl");
+        let j = std::fs::read_to_string(&journal)
+            .with_context(|| format!("reading {}", journal.display()))?;
+        for (i, line) in j.lines().enumerate() {
+            let r: Row = match serde_json::from_str(line) {
+                Ok(r) => r,
+                Err(e) => {
+                    return Ok(Err(Invalid(format!(
+                        "{} line {}: {e} (resume that sweep first)",
+                        journal.display(),
+                        i + 1
+                    ))))
+                }
+            };
+            if let Some((old, from)) = rows.get(&r.seed) {
+                if serde_json::to_string(old)? != line {
+                    return Ok(Err(Invalid(format!(
+                        "seed {} differs between {from} and {}",
+                        r.seed,
+                        journal.display()
+                    ))));
+                }
+                continue;
+            }
+            rows.insert(r.seed, (r, journal.display().to_string()));
+        }
+    }
+    let Some((text, _)) = scenario else {
+        return Ok(Err(Invalid("no sweep directories given".into())));
+    };
+    let base = match Scenario::from_toml(&text, "sweep.toml") {
+        Ok(s) => s,
+        Err(e) => return Ok(Err(Invalid(e.to_string()))),
+    };
+    let claim = match crate::rundir::RunDir::claim(out, false)? {
+        Ok(c) => c,
+        Err(e) => return Ok(Err(e)),
+    };
+    let rows: Vec<Row> = rows.into_values().map(|(r, _)| r).collect();
+    let first = rows.first().map_or(0, |r| r.seed);
+    let mut journal = String::new();
+    for r in &rows {
+        journal.push_str(&serde_json::to_string(r)?);
+        journal.push('\n');
+    }
+    crate::rundir::write_atomic(out.join("sweep.toml"), &text)?;
+    crate::rundir::write_atomic(out.join("runs.jsonl"), journal)?;
+    write_results(out, &base.name, first, &rows, false)?;
     eprintln!(
-        "{} runs in {wall:.1} s on {} threads (written to {})",
+        "{} runs from {} sweeps (written to {})",
         rows.len(),
-        rayon::current_num_threads(),
+        dirs.len(),
         out.display()
     );
-    if interrupted {
-        eprintln!("interrupted: {} of {count} runs made", rows.len());
-        claim.release();
-        std::process::exit(crate::INTERRUPTED.into());
-    }
+    drop(claim);
     Ok(Ok(()))
 }

@@ -833,3 +833,78 @@ fn a_run_writes_an_mcap_file_that_reads_back() {
     assert!(o.status.success());
     assert!(!out2.join("run.mcap").exists());
 }
+
+/// `sweep --shard K/N` on N machines and `sweep merge` give the one-machine sweep, byte for
+/// byte; shards of another scenario do not merge.
+#[test]
+fn shards_merge_into_the_one_machine_sweep() {
+    let d = tmp("shards");
+    let sweep = |out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            "--seeds",
+            "7",
+            "--quiet",
+            "--set",
+            "sim.duration_s=2.0",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = skibot(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    sweep(&d.join("one"), &[]);
+    for k in 0..3 {
+        sweep(&d.join(format!("s{k}")), &["--shard", &format!("{k}/3")]);
+    }
+    let o = skibot(&[
+        "sweep",
+        "merge",
+        d.join("s0").to_str().unwrap(),
+        d.join("s1").to_str().unwrap(),
+        d.join("s2").to_str().unwrap(),
+        "--out",
+        d.join("merged").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["runs.csv", "sweep.json"] {
+        assert_eq!(
+            std::fs::read(d.join("one").join(f)).unwrap(),
+            std::fs::read(d.join("merged").join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let other = d.join("other");
+    let o = skibot(&[
+        "sweep",
+        "--seeds",
+        "2",
+        "--quiet",
+        "--set",
+        "sim.duration_s=1.0",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let o = skibot(&[
+        "sweep",
+        "merge",
+        d.join("s0").to_str().unwrap(),
+        other.to_str().unwrap(),
+        "--out",
+        d.join("bad").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("another scenario"));
+    let o = skibot(&[
+        "sweep",
+        "--shard",
+        "3/3",
+        "--seeds",
+        "3",
+        "--out",
+        d.join("x").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
