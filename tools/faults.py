@@ -13,9 +13,10 @@ Python standard library and a built `skibot` (found on PATH, or target/release/s
 import argparse
 import json
 import os
-import shutil
 import subprocess
 import sys
+
+from skibot_exe import skibot
 
 ROWS = [
     ("none", []),
@@ -35,17 +36,6 @@ ROWS = [
     ("left force sensor +150 N for 0.5 s (at 6 s)", ["faults.force_sensor_spike=[[6.0,6.5,150.0]]"]),
     ("left force sensor reads 1e5 N for 0.5 s (at 6 s)", ["faults.force_sensor_spike=[[6.0,6.5,100000.0]]"]),
 ]
-
-
-def skibot():
-    here = os.path.dirname(os.path.abspath(__file__))
-    built = os.path.join(here, "..", "target", "release", "skibot")
-    if os.path.exists(built):
-        return built
-    found = shutil.which("skibot")
-    if found:
-        return found
-    sys.exit("skibot not found: build it with `cargo build --release -p skibot`")
 
 
 def row(exe, sets, seeds, first, out):

@@ -13,9 +13,10 @@ import argparse
 import csv
 import json
 import os
-import shutil
 import subprocess
 import sys
+
+from skibot_exe import skibot
 
 
 def gates(spacing, offset=1.5, n=4, first=15.0):
@@ -42,17 +43,6 @@ ROWS = [
     ("start speed 4 m/s", ["course.start_speed_mps=4.0"]),
     ("generated courses", ["course.generator={}"]),
 ]
-
-
-def skibot():
-    here = os.path.dirname(os.path.abspath(__file__))
-    built = os.path.join(here, "..", "target", "release", "skibot")
-    if os.path.exists(built):
-        return built
-    found = shutil.which("skibot")
-    if found:
-        return found
-    sys.exit("skibot not found: build it with `cargo build --release -p skibot`")
 
 
 def row(exe, name, sets, seeds, first, out, generated_seeds):
