@@ -9,6 +9,8 @@
 //! Log time is the simulated time. The world frame is the scenario's: x down the fall line,
 //! y to the left, z up.
 
+pub mod gltf;
+
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
@@ -24,6 +26,9 @@ pub enum McapError {
     /// The log lacks a column the scene needs.
     #[error("the log has no column `{0}`")]
     Column(&'static str),
+    /// Writing the file failed.
+    #[error("writing: {0}")]
+    Io(String),
 }
 
 /// A gate's fence.
@@ -281,49 +286,80 @@ fn static_scene(s: &Scene) -> Value {
     ]})
 }
 
-/// The robot in its frame: skis at the contact points, legs to the pelvis, pelvis and torso
-/// rolled (q = [y, z, roll, torso], contacts = left y, z, right y, z; the lateral plane is the
-/// frame's y-z plane).
-fn robot_entity(t: f64, q: [f64; 4], cp: [f64; 4], s: &Scene) -> Value {
+/// One of the robot's bodies drawn as a box in the robot's frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyBox {
+    /// Which body.
+    pub name: &'static str,
+    /// Centre, m (x forward, y left, z up).
+    pub centre: [f64; 3],
+    /// Roll about x, rad.
+    pub roll: f64,
+    /// Size along x, y, z, m.
+    pub size: [f64; 3],
+    /// Colour, RGBA 0-1.
+    pub rgba: [f64; 4],
+}
+
+/// The robot's boxes from the logged state: skis at the contact points, pelvis and torso
+/// rolled, and the two legs from the pelvis's ends to the skis (q = [y, z, roll, torso],
+/// contacts = left y, z, right y, z; the lateral plane is the frame's y-z plane).
+pub fn robot_boxes(q: [f64; 4], cp: [f64; 4], ski_length: f64, torso_length: f64) -> [BodyBox; 6] {
     let [qy, qz, roll, torso] = q;
-    let grey = [0.35, 0.37, 0.4, 1.0];
-    let mut cubes = vec![
-        cube(
-            [0.0, cp[0], cp[1] + 0.01],
-            quat_yaw(0.0),
-            [s.ski_length, 0.07, 0.02],
-            [0.9, 0.5, 0.1, 1.0],
-        ),
-        cube(
-            [0.0, cp[2], cp[3] + 0.01],
-            quat_yaw(0.0),
-            [s.ski_length, 0.07, 0.02],
-            [0.9, 0.5, 0.1, 1.0],
-        ),
-        cube([0.0, qy, qz], quat_roll(roll), [0.12, 0.32, 0.08], grey),
-    ];
-    // the torso stands up from the pelvis, rolled by the pelvis's roll and its own angle
+    let ski = [0.9, 0.5, 0.1, 1.0];
+    let dark = [0.25, 0.27, 0.3, 1.0];
     let a = roll + torso;
-    let half = 0.5 * s.torso_length;
-    cubes.push(cube(
-        [0.0, qy - half * a.sin(), qz + half * a.cos()],
-        quat_roll(a),
-        [0.08, 0.08, s.torso_length],
-        [0.2, 0.22, 0.25, 1.0],
-    ));
-    // the legs: from the pelvis's ends to the skis
+    let half = 0.5 * torso_length;
     let (hw_y, hw_z) = (0.15 * roll.cos(), 0.15 * roll.sin());
-    let leg = |from: [f64; 2], to: [f64; 2]| {
-        json!({
-            "type": 0, "pose": pose([0.0; 3], quat_yaw(0.0)), "thickness": 0.03,
-            "scale_invariant": false,
-            "points": [{"x": 0.0, "y": from[0], "z": from[1]}, {"x": 0.0, "y": to[0], "z": to[1]}],
-            "color": {"r": 0.25, "g": 0.27, "b": 0.3, "a": 1.0}, "colors": [], "indices": [],
-        })
+    let leg = |name, from: [f64; 2], to: [f64; 2]| {
+        let (dy, dz) = (to[0] - from[0], to[1] - from[1]);
+        BodyBox {
+            name,
+            centre: [0.0, 0.5 * (from[0] + to[0]), 0.5 * (from[1] + to[1])],
+            // a box along z turned to the segment
+            roll: (-dy).atan2(dz),
+            size: [0.03, 0.03, dy.hypot(dz)],
+            rgba: dark,
+        }
     };
-    let lines = vec![
-        leg([qy + hw_y, qz + hw_z], [cp[0], cp[1] + 0.02]),
-        leg([qy - hw_y, qz - hw_z], [cp[2], cp[3] + 0.02]),
-    ];
-    entity(t, "robot", "robot", cubes, lines, vec![])
+    [
+        BodyBox {
+            name: "left_ski",
+            centre: [0.0, cp[0], cp[1] + 0.01],
+            roll: 0.0,
+            size: [ski_length, 0.07, 0.02],
+            rgba: ski,
+        },
+        BodyBox {
+            name: "right_ski",
+            centre: [0.0, cp[2], cp[3] + 0.01],
+            roll: 0.0,
+            size: [ski_length, 0.07, 0.02],
+            rgba: ski,
+        },
+        BodyBox {
+            name: "pelvis",
+            centre: [0.0, qy, qz],
+            roll,
+            size: [0.12, 0.32, 0.08],
+            rgba: [0.35, 0.37, 0.4, 1.0],
+        },
+        BodyBox {
+            name: "torso",
+            centre: [0.0, qy - half * a.sin(), qz + half * a.cos()],
+            roll: a,
+            size: [0.08, 0.08, torso_length],
+            rgba: [0.2, 0.22, 0.25, 1.0],
+        },
+        leg("left_leg", [qy + hw_y, qz + hw_z], [cp[0], cp[1] + 0.02]),
+        leg("right_leg", [qy - hw_y, qz - hw_z], [cp[2], cp[3] + 0.02]),
+    ]
+}
+
+fn robot_entity(t: f64, q: [f64; 4], cp: [f64; 4], s: &Scene) -> Value {
+    let cubes = robot_boxes(q, cp, s.ski_length, s.torso_length)
+        .iter()
+        .map(|b| cube(b.centre, quat_roll(b.roll), b.size, b.rgba))
+        .collect();
+    entity(t, "robot", "robot", cubes, vec![], vec![])
 }

@@ -138,6 +138,24 @@ enum Command {
         #[command(subcommand)]
         command: ModelCommand,
     },
+    /// A run in another format.
+    Export {
+        #[command(subcommand)]
+        command: ExportCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum ExportCommand {
+    /// The run in DIR as binary glTF (DIR/run.glb unless --out): the slope, the gates and the
+    /// robot animated from its log, for Blender or any glTF viewer.
+    Gltf {
+        /// Run directory (with scenario.toml and log.csv).
+        dir: PathBuf,
+        /// Output file.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -364,6 +382,51 @@ fn gate_marks(s: &Scenario) -> Vec<skibot_report::Mark> {
             blue: g.color == skibot_world::GateColor::Blue,
         })
         .collect()
+}
+
+/// `export gltf DIR`: the run as binary glTF.
+fn export_gltf(dir: &Path, out: Option<&Path>) -> Result<std::result::Result<(), Invalid>> {
+    let path = dir.join("scenario.toml");
+    let s = match Scenario::read(&path) {
+        Ok(s) => s,
+        Err(e) => return Ok(Err(Invalid(e.to_string()))),
+    };
+    let p = match s.prepare(dir, &path.display().to_string()) {
+        Ok(p) => p,
+        Err(e) => return Ok(Err(report(&e))),
+    };
+    let log = match skibot_report::Log::read(&dir.join("log.csv")) {
+        Ok(l) => l,
+        Err(e) => return Ok(Err(Invalid(format!("{e} (run without --no-log)")))),
+    };
+    let fences: Vec<skibot_mcap::Fence> = gate_marks(&p.scenario)
+        .iter()
+        .map(|m| skibot_mcap::Fence {
+            x: m.x,
+            y: m.y,
+            blue: m.blue,
+        })
+        .collect();
+    let ground = |x: f64, y: f64| p.terrain.height(x, y);
+    let sc = &p.scenario;
+    let scene = skibot_mcap::Scene {
+        fences: &fences,
+        fence: [sc.course.gate_width_m, sc.course.gate_height_m],
+        ski_length: sc.ski.length_m,
+        torso_length: sc.robot.torso_length_m,
+        extent: p.terrain.extent,
+        ground: &ground,
+        every_s: 1.0 / sc.rates.navigation_hz,
+    };
+    let target = out.map_or_else(|| dir.join("run.glb"), Path::to_path_buf);
+    let mut bytes = Vec::new();
+    if let Err(e) = skibot_mcap::gltf::write(&mut bytes, &log, &scene) {
+        return Ok(Err(Invalid(format!("{}: {e}", dir.display()))));
+    }
+    rundir::write_atomic(&target, bytes)
+        .with_context(|| format!("writing {}", target.display()))?;
+    println!("{}", target.display());
+    Ok(Ok(()))
 }
 
 /// Writes `DIR/run.mcap` from the run's log (whole, under a temporary name then renamed).
@@ -1092,6 +1155,9 @@ fn main() -> ExitCode {
                 }))
             }
         },
+        Command::Export {
+            command: ExportCommand::Gltf { dir, out },
+        } => export_gltf(&dir, out.as_deref()),
         Command::Model { command } => match command {
             ModelCommand::Export {
                 format,

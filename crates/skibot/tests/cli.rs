@@ -789,7 +789,7 @@ fn a_run_writes_an_mcap_file_that_reads_back() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let script = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../tools/mcap_check/read_run.py"
+        "/../../tools/readback/read_mcap.py"
     );
     let r = Command::new("python3")
         .arg(script)
@@ -906,5 +906,65 @@ fn shards_merge_into_the_one_machine_sweep() {
         "--out",
         d.join("x").to_str().unwrap(),
     ]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+/// `export gltf DIR` writes the run as binary glTF, read back with pygltflib: the slope, the
+/// fences, the robot's bodies, and an animation of each over the run.
+#[test]
+fn a_run_exports_as_gltf_that_reads_back() {
+    let d = tmp("gltf");
+    let out = d.join("run");
+    let o = skibot(&[
+        "run",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--no-figures",
+        "--set",
+        "sim.duration_s=2.0",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = skibot(&["export", "gltf", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tools/readback/read_gltf.py"
+    );
+    let r = Command::new("python3")
+        .arg(script)
+        .arg(out.join("run.glb"))
+        .output()
+        .expect("python3 runs");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let nodes: Vec<&str> = v["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap())
+        .collect();
+    for want in [
+        "slope",
+        "fence_0",
+        "robot",
+        "left_ski",
+        "pelvis",
+        "torso",
+        "right_leg",
+        "world",
+    ] {
+        assert!(nodes.contains(&want), "{want} missing: {nodes:?}");
+    }
+    // the robot's root (2 channels) and six bodies (3 each), every one over all samples
+    let ch = v["channels"].as_array().unwrap();
+    assert_eq!(ch.len(), 2 + 6 * 3);
+    let n = v["samples"].as_u64().unwrap();
+    assert!(n >= 40, "{v}");
+    assert!(ch.iter().all(|c| c[2].as_u64() == Some(n)));
+    assert_eq!(v["rising"], true);
+    assert!((v["last_time"].as_f64().unwrap() - 2.0).abs() < 0.1, "{v}");
+    // a folder that holds no run is refused by name
+    let o = skibot(&["export", "gltf", d.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
 }

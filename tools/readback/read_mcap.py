@@ -3,7 +3,7 @@
 JSON, each topic's schema name and message count, whether log times never go back within a
 topic, and the scene's entity ids. Used by the CLI tests; handy to inspect a file.
 
-    python3 tools/mcap_check/read_run.py runs/default/run.mcap
+    python3 tools/readback/read_mcap.py runs/default/run.mcap
 """
 
 import json
