@@ -23,7 +23,7 @@ impl Builder {
             "VEC3" => 3,
             _ => 4,
         };
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         let offset = self.bin.len();
@@ -256,7 +256,7 @@ pub fn write(out: &mut impl std::io::Write, log: &Log, scene: &Scene) -> Result<
     let h = std::f64::consts::FRAC_1_SQRT_2;
     nodes.push(json!({"name": "world", "rotation": [-h, 0.0, 0.0, h], "children": world_children}));
     let world = nodes.len() - 1;
-    while b.bin.len() % 4 != 0 {
+    while !b.bin.len().is_multiple_of(4) {
         b.bin.push(0);
     }
     let doc = json!({
@@ -272,7 +272,7 @@ pub fn write(out: &mut impl std::io::Write, log: &Log, scene: &Scene) -> Result<
         "accessors": b.accessors,
     });
     let mut text = serde_json::to_vec(&doc).unwrap_or_default();
-    while text.len() % 4 != 0 {
+    while !text.len().is_multiple_of(4) {
         text.push(b' ');
     }
     let total = 12 + 8 + text.len() + 8 + b.bin.len();
