@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use skibot_model::Checker;
-use skibot_msgs::{LowerCommand, SensorFrame};
+use skibot_msgs::{LowerCommand, MotorCommand, SensorFrame};
 
 /// The lower level's fallbacks (scenario section `[lower]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -25,6 +25,16 @@ pub struct LowerParams {
     pub max_force_n: f64,
     /// Largest believable GPS speed, m/s (40).
     pub max_speed_mps: f64,
+    /// An encoder whose reading does not change for this long while its joint is commanded
+    /// to move faster than `encoder_stuck_rate` is stuck, ms (20: at that rate the joint moves
+    /// some thirty counts in the time); its reading is then carried on from the commanded
+    /// rate until it changes again.
+    pub encoder_stuck_ms: f64,
+    /// Joint rate above which a still encoder is suspect, rad/s (0.05).
+    pub encoder_stuck_rate: f64,
+    /// How fast a carried reading rejoins the encoder's once it reads again, rad/s (0.25:
+    /// chosen on seeds 500-549 of a 2 s stuck encoder among 0.1, 0.25, 0.5, 1 and 2).
+    pub encoder_rejoin_rate: f64,
 }
 
 impl Default for LowerParams {
@@ -36,6 +46,9 @@ impl Default for LowerParams {
             max_gyro_rate: 20.0,
             max_force_n: 3000.0,
             max_speed_mps: 40.0,
+            encoder_stuck_ms: 20.0,
+            encoder_stuck_rate: 0.05,
+            encoder_rejoin_rate: 0.25,
         }
     }
 }
@@ -52,6 +65,14 @@ impl LowerParams {
         c.positive("lower.max_gyro_rate", self.max_gyro_rate);
         c.positive("lower.max_force_n", self.max_force_n);
         c.positive("lower.max_speed_mps", self.max_speed_mps);
+        c.within(
+            "lower.encoder_stuck_ms",
+            self.encoder_stuck_ms,
+            1.0,
+            10_000.0,
+        );
+        c.positive("lower.encoder_stuck_rate", self.encoder_stuck_rate);
+        c.positive("lower.encoder_rejoin_rate", self.encoder_rejoin_rate);
     }
 }
 
@@ -114,24 +135,80 @@ impl Watchdog {
 pub struct SensorGuard {
     p: LowerParams,
     last: Option<SensorFrame>,
-    /// Readings rejected so far.
+    /// Ticks with a reading rejected or an encoder carried on, so far.
     pub rejected: u64,
+    /// Motor turns per joint turn, and the control tick, s.
+    gear: f64,
+    dt: f64,
+    /// Each encoder's raw last reading, the ticks it has stayed still while commanded to
+    /// move, and the reading carried on while it is taken as stuck.
+    raw: [f64; 3],
+    still: [u32; 3],
+    carried: [Option<f64>; 3],
+    /// Ticks with an encoder taken as stuck.
+    pub stuck_ticks: u64,
 }
 
 impl SensorGuard {
-    /// A guard with no reading yet.
-    pub fn new(p: &LowerParams) -> Self {
+    /// A guard with no reading yet, for motors geared `gear` to their joints and ticks of `dt`.
+    pub fn new(p: &LowerParams, gear: f64, dt: f64) -> Self {
         Self {
             p: p.clone(),
             last: None,
             rejected: 0,
+            gear,
+            dt,
+            raw: [f64::NAN; 3],
+            still: [0; 3],
+            carried: [None; 3],
+            stuck_ticks: 0,
         }
+    }
+
+    /// Encoders still while their joints were commanded to move (`motor`, the last tick's
+    /// command) are carried on at the commanded rate; `true` if any was.
+    fn unstick(&mut self, s: &mut SensorFrame, motor: &MotorCommand) -> bool {
+        let window = (1e-3 * self.p.encoder_stuck_ms / self.dt).ceil().max(1.0) as u32;
+        let mut any = false;
+        for k in 0..3 {
+            let rate = motor.velocity[k] / self.gear;
+            let reading = s.encoders[k];
+            if reading == self.raw[k] && rate.abs() > self.p.encoder_stuck_rate {
+                self.still[k] += 1;
+            } else if reading != self.raw[k] {
+                self.still[k] = 0;
+                // reading again: the carried value joins the reading at a bounded pace (a
+                // jump would kick the controller), `encoder_rejoin_rate`
+                if let Some(c) = self.carried[k] {
+                    let step = self.p.encoder_rejoin_rate * self.dt;
+                    let v = c + (reading - c).clamp(-step, step);
+                    if (reading - v).abs() <= step {
+                        self.carried[k] = None;
+                    } else {
+                        self.carried[k] = Some(v);
+                        s.encoders[k] = v;
+                        any = true;
+                    }
+                }
+            }
+            self.raw[k] = reading;
+            if self.still[k] >= window {
+                let from = self.carried[k].unwrap_or(reading);
+                let v = from + rate * self.dt;
+                self.carried[k] = Some(v);
+                s.encoders[k] = v;
+                any = true;
+            }
+        }
+        self.stuck_ticks += u64::from(any);
+        any
     }
 
     /// `s` with every reading outside its range replaced by the last believable one (or a
     /// neutral value before any); `true` if any was.
-    pub fn filter(&mut self, s: &SensorFrame) -> (SensorFrame, bool) {
+    pub fn filter(&mut self, s: &SensorFrame, motor: &MotorCommand) -> (SensorFrame, bool) {
         let mut out = *s;
+        let carried = self.unstick(&mut out, motor);
         let prev = self.last.unwrap_or(SensorFrame {
             t: s.t,
             encoders: [0.0; 3],
@@ -162,12 +239,14 @@ impl SensorGuard {
             keep(&mut out.force[k], prev.force[k], self.p.max_force_n);
         }
         keep(&mut out.gps_speed, prev.gps_speed, self.p.max_speed_mps);
-        if bad {
+        if bad || carried {
             self.rejected += 1;
+        }
+        if bad {
             out.gps_fresh = out.gps_fresh && out.gps_speed == s.gps_speed;
         }
         self.last = Some(out);
-        (out, bad)
+        (out, bad || carried)
     }
 }
 
@@ -198,7 +277,8 @@ mod tests {
 
     #[test]
     fn readings_out_of_range_keep_the_last_believable_one() {
-        let mut g = SensorGuard::new(&LowerParams::default());
+        let mut g = SensorGuard::new(&LowerParams::default(), 100.0, 1e-3);
+        let still = MotorCommand::default();
         let mut s = SensorFrame {
             t: 0.0,
             encoders: [0.5, 0.5, 0.0],
@@ -209,12 +289,60 @@ mod tests {
             gps_time: 0.0,
             gps_fresh: true,
         };
-        assert!(!g.filter(&s).1);
+        assert!(!g.filter(&s, &still).1);
         s.gyro_rate = f64::NAN;
         s.force[1] = 1e9;
         s.encoders[0] = 7.0;
-        let (f, bad) = g.filter(&s);
+        let (f, bad) = g.filter(&s, &still);
         assert!(bad && f.gyro_rate == 0.1 && f.force[1] == 90.0 && f.encoders[0] == 0.5);
         assert_eq!(g.rejected, 1);
+    }
+
+    #[test]
+    fn a_still_encoder_of_a_moving_joint_is_carried_on_at_the_commanded_rate() {
+        let mut g = SensorGuard::new(&LowerParams::default(), 100.0, 1e-3);
+        let s = SensorFrame {
+            t: 0.0,
+            encoders: [0.5, 0.5, 0.0],
+            gyro_rate: 0.0,
+            inclination: 0.0,
+            force: [90.0, 90.0],
+            gps_speed: 3.0,
+            gps_time: 0.0,
+            gps_fresh: true,
+        };
+        // the left knee commanded at 0.2 rad/s (20 rad/s at the motor), its reading still
+        let moving = MotorCommand {
+            velocity: [20.0, 0.0, 0.0],
+            enable: true,
+        };
+        let mut last = 0.5;
+        for k in 0..40 {
+            let (f, flagged) = g.filter(&s, &moving);
+            // 20 ticks still: from then on carried on, 0.2 mrad a tick
+            assert_eq!(flagged, k >= 20, "tick {k}");
+            if k > 20 {
+                assert!((f.encoders[0] - last - 2e-4).abs() < 1e-12);
+            }
+            last = f.encoders[0];
+            // the right knee, still and not commanded to move, is left alone
+            assert_eq!(f.encoders[1], 0.5);
+        }
+        // the reading changes again: the carried value rejoins it at 0.25 mrad a tick
+        let mut s2 = s;
+        s2.encoders[0] = last + 0.001;
+        let (f, flagged) = g.filter(&s2, &moving);
+        assert!(flagged && (f.encoders[0] - last - 2.5e-4).abs() < 1e-12);
+        let mut t = 0;
+        loop {
+            t += 1;
+            s2.encoders[0] += 1e-5;
+            let (f, flagged) = g.filter(&s2, &moving);
+            if !flagged {
+                assert_eq!(f.encoders[0], s2.encoders[0]);
+                break;
+            }
+            assert!(t < 20, "never rejoined");
+        }
     }
 }

@@ -194,7 +194,7 @@ impl Simulation {
             interrupt: None,
             link: faults::Link::new(&s.link, s.seed),
             watchdog: skibot_control::Watchdog::new(&s.lower),
-            guard: skibot_control::SensorGuard::new(&s.lower),
+            guard: skibot_control::SensorGuard::new(&s.lower, s.motor.gear_ratio, dt),
             gps_hold: (0.0, -1.0),
             stuck: None,
             held_ticks: 0,
@@ -271,7 +271,7 @@ impl Simulation {
         let raw = self.plant.sense(&mut self.sensors, self.dt);
         let raw = self.sensor_faults(t, raw);
         // the lower level refuses readings outside their physical range
-        let (sensor, rejected) = self.guard.filter(&raw);
+        let (sensor, rejected) = self.guard.filter(&raw, &self.record.motor);
         if self.upper_level_due() {
             self.seq += 1;
             let up = self.record.lower;
