@@ -2,6 +2,7 @@
 //! renderer of its view of the slope, and the detector of the blue and red gate fences.
 
 pub mod camera;
+mod checks;
 pub mod detect;
 pub mod eval;
 pub mod io;
