@@ -138,6 +138,16 @@ enum Command {
         #[command(subcommand)]
         command: ModelCommand,
     },
+    /// Replay a run in 3D in the browser: serves a page on loopback (the address is printed)
+    /// with the slope, gates and robot animated, the chase camera beside a free view, a time
+    /// slider, and the run's summary and figures.
+    View {
+        /// Run directory.
+        dir: PathBuf,
+        /// Port on 127.0.0.1 (0: any free one).
+        #[arg(long, default_value_t = 8080)]
+        port: u16,
+    },
     /// A run in another format.
     Export {
         #[command(subcommand)]
@@ -302,6 +312,7 @@ enum ModelCommand {
 
 mod rundir;
 mod sweep;
+mod view;
 
 /// A scenario problem: reported with exit code 2.
 pub(crate) struct Invalid(pub(crate) String);
@@ -1158,6 +1169,7 @@ fn main() -> ExitCode {
         Command::Export {
             command: ExportCommand::Gltf { dir, out },
         } => export_gltf(&dir, out.as_deref()),
+        Command::View { dir, port } => view::serve(&dir, port, |d| export_gltf(d, None)),
         Command::Model { command } => match command {
             ModelCommand::Export {
                 format,

@@ -968,3 +968,74 @@ fn a_run_exports_as_gltf_that_reads_back() {
     let o = skibot(&["export", "gltf", d.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// `skibot view DIR` serves the 3D replay on loopback: the page with its import map, the
+/// vendored three.js, the run as glTF (written on the way), and nothing outside the run's files.
+#[test]
+fn the_replay_page_is_served_on_loopback() {
+    use std::io::{BufRead, Read, Write};
+    let d = tmp("view");
+    let out = d.join("run");
+    let o = skibot(&[
+        "run",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--set",
+        "sim.duration_s=2.0",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_skibot"))
+        .args(["view", out.to_str().unwrap(), "--port", "0"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    let url = loop {
+        let l = lines.next().expect("an address").unwrap();
+        if let Some(rest) = l.strip_prefix("http://") {
+            break rest.trim_end_matches('/').to_string();
+        }
+    };
+    let get = |path: &str| -> (String, Vec<u8>) {
+        let mut s = std::net::TcpStream::connect(&url).unwrap();
+        write!(s, "GET {path} HTTP/1.0\r\nHost: x\r\n\r\n").unwrap();
+        let mut all = Vec::new();
+        s.read_to_end(&mut all).unwrap();
+        let split = all.windows(4).position(|w| w == b"\r\n\r\n").unwrap();
+        (
+            String::from_utf8_lossy(&all[..split]).into_owned(),
+            all[split + 4..].to_vec(),
+        )
+    };
+    let (head, body) = get("/");
+    assert!(
+        head.starts_with("HTTP/1.0 200") || head.starts_with("HTTP/1.1 200"),
+        "{head}"
+    );
+    let page = String::from_utf8(body).unwrap();
+    assert!(page.contains("importmap") && page.contains("/run/run.glb"));
+    assert!(
+        page.contains("table class=\"summary\""),
+        "the summary table"
+    );
+    let (head, body) = get("/vendor/three.module.min.js");
+    assert!(head.contains(" 200"), "{head}");
+    assert!(body.len() > 100_000);
+    let (_, body) = get("/run/run.glb");
+    assert_eq!(&body[..4], b"glTF");
+    for bad in [
+        "/run/scenario.toml",
+        "/run/..%2Fsummary.json",
+        "/run/.skibot-run.lock",
+        "/etc/passwd",
+    ] {
+        let (head, _) = get(bad);
+        assert!(head.contains(" 404"), "{bad}: {head}");
+    }
+    // SAFETY: signalling our own child
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGINT);
+    }
+    assert!(child.wait().unwrap().success());
+}
