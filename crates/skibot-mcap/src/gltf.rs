@@ -5,7 +5,7 @@
 use serde_json::{json, Value};
 use skibot_report::Log;
 
-use crate::{robot_boxes, McapError, Scene};
+use crate::{McapError, Scene, Track};
 
 /// The file's parts as they are built: binary data and the JSON's arrays.
 #[derive(Default)]
@@ -166,49 +166,19 @@ pub fn write(out: &mut impl std::io::Write, log: &Log, scene: &Scene) -> Result<
         }
     }
     // the robot: a root moved along the path, its bodies moved in it
-    let col = |name: &'static str| {
-        let c = log.col(name);
-        if c.len() == log.rows() {
-            Ok(c)
-        } else {
-            Err(McapError::Column(name))
-        }
-    };
-    let (t, x, y, phi) = (col("t")?, col("x")?, col("y")?, col("phi")?);
-    let (qy, qz, roll, torso) = (col("q_y")?, col("q_z")?, col("q_roll")?, col("q_torso")?);
-    let cp = [
-        col("cp_l_y")?,
-        col("cp_l_z")?,
-        col("cp_r_y")?,
-        col("cp_r_z")?,
-    ];
-    let mut samples = Vec::new();
-    let mut next = f64::NEG_INFINITY;
-    for i in 0..log.rows() {
-        if t[i] + 1e-9 >= next {
-            samples.push(i);
-            next = t[i] + scene.every_s;
-        }
-    }
-    let times: Vec<f32> = samples.iter().map(|&i| t[i] as f32).collect();
+    let track = Track::new(log)?;
+    let samples = track.samples(scene.every_s);
+    let times: Vec<f32> = samples.iter().map(|&i| track.t[i] as f32).collect();
     let time_acc = b.floats(&times, "SCALAR", true);
     let mut root_t = Vec::new();
     let mut root_r = Vec::new();
     let boxes: Vec<_> = samples
         .iter()
         .map(|&i| {
-            root_t.extend_from_slice(&[
-                x[i] as f32,
-                y[i] as f32,
-                (scene.ground)(x[i], y[i]) as f32,
-            ]);
-            root_r.extend_from_slice(&quat_yaw(phi[i]));
-            robot_boxes(
-                [qy[i], qz[i], roll[i], torso[i]],
-                [cp[0][i], cp[1][i], cp[2][i], cp[3][i]],
-                scene.ski_length,
-                scene.torso_length,
-            )
+            let [x, y, phi] = track.pose(i);
+            root_t.extend_from_slice(&[x as f32, y as f32, (scene.ground)(x, y) as f32]);
+            root_r.extend_from_slice(&quat_yaw(phi));
+            track.boxes(i, scene)
         })
         .collect();
     let mut samplers = Vec::new();

@@ -167,22 +167,8 @@ pub fn write<W: Write + Seek>(out: W, log: &Log, scene: &Scene) -> Result<(), Mc
     };
     // the slope and the gates, once
     put(&mut w, c_scene, 2, 0.0, &static_scene(scene))?;
-    let col = |name: &'static str| {
-        let c = log.col(name);
-        if c.len() == log.rows() {
-            Ok(c)
-        } else {
-            Err(McapError::Column(name))
-        }
-    };
-    let (t, x, y, phi) = (col("t")?, col("x")?, col("y")?, col("phi")?);
-    let (qy, qz, roll, torso) = (col("q_y")?, col("q_z")?, col("q_roll")?, col("q_torso")?);
-    let cp = [
-        col("cp_l_y")?,
-        col("cp_l_z")?,
-        col("cp_r_y")?,
-        col("cp_r_z")?,
-    ];
+    let track = Track::new(log)?;
+    let t = track.t;
     let names = log.names();
     let mut next = f64::NEG_INFINITY;
     for i in 0..log.rows() {
@@ -199,18 +185,14 @@ pub fn write<W: Write + Seek>(out: W, log: &Log, scene: &Scene) -> Result<(), Mc
             continue;
         }
         next = t[i] + scene.every_s;
-        let z = (scene.ground)(x[i], y[i]);
+        let [x, y, phi] = track.pose(i);
+        let z = (scene.ground)(x, y);
         let tf = json!({
             "timestamp": stamp(t[i]), "parent_frame_id": "world", "child_frame_id": "robot",
-            "translation": {"x": x[i], "y": y[i], "z": z}, "rotation": quat_yaw(phi[i]),
+            "translation": {"x": x, "y": y, "z": z}, "rotation": quat_yaw(phi),
         });
         put(&mut w, c_tf, 1, t[i], &tf)?;
-        let robot = robot_entity(
-            t[i],
-            [qy[i], qz[i], roll[i], torso[i]],
-            [cp[0][i], cp[1][i], cp[2][i], cp[3][i]],
-            scene,
-        );
+        let robot = robot_entity(t[i], &track.boxes(i, scene));
         put(
             &mut w,
             c_scene,
@@ -286,6 +268,72 @@ fn static_scene(s: &Scene) -> Value {
     ]})
 }
 
+/// The robot's path and state from a log: the columns the scenes are drawn from.
+pub struct Track<'a> {
+    /// Time, s.
+    pub t: &'a [f64],
+    x: &'a [f64],
+    y: &'a [f64],
+    phi: &'a [f64],
+    q: [&'a [f64]; 4],
+    cp: [&'a [f64]; 4],
+}
+
+impl<'a> Track<'a> {
+    /// The track of `log`; an error names a missing column.
+    pub fn new(log: &'a Log) -> Result<Self, McapError> {
+        let col = |name: &'static str| {
+            let c = log.col(name);
+            if c.len() == log.rows() {
+                Ok(c)
+            } else {
+                Err(McapError::Column(name))
+            }
+        };
+        Ok(Self {
+            t: col("t")?,
+            x: col("x")?,
+            y: col("y")?,
+            phi: col("phi")?,
+            q: [col("q_y")?, col("q_z")?, col("q_roll")?, col("q_torso")?],
+            cp: [
+                col("cp_l_y")?,
+                col("cp_l_z")?,
+                col("cp_r_y")?,
+                col("cp_r_z")?,
+            ],
+        })
+    }
+
+    /// The rows at least `every_s` apart, from the first.
+    pub fn samples(&self, every_s: f64) -> Vec<usize> {
+        let mut out = Vec::new();
+        let mut next = f64::NEG_INFINITY;
+        for (i, &t) in self.t.iter().enumerate() {
+            if t + 1e-9 >= next {
+                out.push(i);
+                next = t + every_s;
+            }
+        }
+        out
+    }
+
+    /// Row `i`'s position on the slope and heading: `[x, y, phi]`.
+    pub fn pose(&self, i: usize) -> [f64; 3] {
+        [self.x[i], self.y[i], self.phi[i]]
+    }
+
+    /// Row `i`'s bodies in the robot's frame.
+    pub fn boxes(&self, i: usize, s: &Scene) -> [BodyBox; 6] {
+        robot_boxes(
+            self.q.map(|c| c[i]),
+            self.cp.map(|c| c[i]),
+            s.ski_length,
+            s.torso_length,
+        )
+    }
+}
+
 /// One of the robot's bodies drawn as a box in the robot's frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BodyBox {
@@ -356,8 +404,8 @@ pub fn robot_boxes(q: [f64; 4], cp: [f64; 4], ski_length: f64, torso_length: f64
     ]
 }
 
-fn robot_entity(t: f64, q: [f64; 4], cp: [f64; 4], s: &Scene) -> Value {
-    let cubes = robot_boxes(q, cp, s.ski_length, s.torso_length)
+fn robot_entity(t: f64, boxes: &[BodyBox]) -> Value {
+    let cubes = boxes
         .iter()
         .map(|b| cube(b.centre, quat_roll(b.roll), b.size, b.rgba))
         .collect();

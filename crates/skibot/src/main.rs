@@ -395,6 +395,33 @@ fn gate_marks(s: &Scenario) -> Vec<skibot_report::Mark> {
         .collect()
 }
 
+/// What the MCAP and glTF files draw besides the log: the scenario's gates, fence, skis and
+/// torso, and its terrain.
+fn with_scene<R>(
+    s: &Scenario,
+    terrain: &skibot_world::Terrain,
+    f: impl FnOnce(&skibot_mcap::Scene) -> R,
+) -> R {
+    let fences: Vec<skibot_mcap::Fence> = gate_marks(s)
+        .iter()
+        .map(|m| skibot_mcap::Fence {
+            x: m.x,
+            y: m.y,
+            blue: m.blue,
+        })
+        .collect();
+    let ground = |x: f64, y: f64| terrain.height(x, y);
+    f(&skibot_mcap::Scene {
+        fences: &fences,
+        fence: [s.course.gate_width_m, s.course.gate_height_m],
+        ski_length: s.ski.length_m,
+        torso_length: s.robot.torso_length_m,
+        extent: terrain.extent,
+        ground: &ground,
+        every_s: 1.0 / s.rates.navigation_hz,
+    })
+}
+
 /// `export gltf DIR`: the run as binary glTF.
 fn export_gltf(dir: &Path, out: Option<&Path>) -> Result<std::result::Result<(), Invalid>> {
     let path = dir.join("scenario.toml");
@@ -410,28 +437,12 @@ fn export_gltf(dir: &Path, out: Option<&Path>) -> Result<std::result::Result<(),
         Ok(l) => l,
         Err(e) => return Ok(Err(Invalid(format!("{e} (run without --no-log)")))),
     };
-    let fences: Vec<skibot_mcap::Fence> = gate_marks(&p.scenario)
-        .iter()
-        .map(|m| skibot_mcap::Fence {
-            x: m.x,
-            y: m.y,
-            blue: m.blue,
-        })
-        .collect();
-    let ground = |x: f64, y: f64| p.terrain.height(x, y);
-    let sc = &p.scenario;
-    let scene = skibot_mcap::Scene {
-        fences: &fences,
-        fence: [sc.course.gate_width_m, sc.course.gate_height_m],
-        ski_length: sc.ski.length_m,
-        torso_length: sc.robot.torso_length_m,
-        extent: p.terrain.extent,
-        ground: &ground,
-        every_s: 1.0 / sc.rates.navigation_hz,
-    };
     let target = out.map_or_else(|| dir.join("run.glb"), Path::to_path_buf);
     let mut bytes = Vec::new();
-    if let Err(e) = skibot_mcap::gltf::write(&mut bytes, &log, &scene) {
+    let written = with_scene(&p.scenario, &p.terrain, |scene| {
+        skibot_mcap::gltf::write(&mut bytes, &log, scene)
+    });
+    if let Err(e) = written {
         return Ok(Err(Invalid(format!("{}: {e}", dir.display()))));
     }
     rundir::write_atomic(&target, bytes)
@@ -443,29 +454,13 @@ fn export_gltf(dir: &Path, out: Option<&Path>) -> Result<std::result::Result<(),
 /// Writes `DIR/run.mcap` from the run's log (whole, under a temporary name then renamed).
 fn write_mcap(out: &Path, s: &Scenario, terrain: &skibot_world::Terrain) -> Result<()> {
     let log = skibot_report::Log::read(&out.join("log.csv"))?;
-    let fences: Vec<skibot_mcap::Fence> = gate_marks(s)
-        .iter()
-        .map(|m| skibot_mcap::Fence {
-            x: m.x,
-            y: m.y,
-            blue: m.blue,
-        })
-        .collect();
-    let ground = |x: f64, y: f64| terrain.height(x, y);
-    let scene = skibot_mcap::Scene {
-        fences: &fences,
-        fence: [s.course.gate_width_m, s.course.gate_height_m],
-        ski_length: s.ski.length_m,
-        torso_length: s.robot.torso_length_m,
-        extent: terrain.extent,
-        ground: &ground,
-        every_s: 1.0 / s.rates.navigation_hz,
-    };
     let path = out.join("run.mcap");
     let tmp = out.join(format!(".run.mcap.{}.tmp", std::process::id()));
     let f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    skibot_mcap::write(std::io::BufWriter::new(f), &log, &scene)
-        .with_context(|| format!("writing {}", path.display()))?;
+    with_scene(s, terrain, |scene| {
+        skibot_mcap::write(std::io::BufWriter::new(f), &log, scene)
+    })
+    .with_context(|| format!("writing {}", path.display()))?;
     std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
