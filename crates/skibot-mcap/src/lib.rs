@@ -113,9 +113,14 @@ fn schema(title: &str, fields: &[&str]) -> Vec<u8> {
 
 /// Writes `log` and `scene` as MCAP into `out`.
 pub fn write<W: Write + Seek>(out: W, log: &Log, scene: &Scene) -> Result<(), McapError> {
+    // no message indexes and no schema and channel records in the summary: the crate writes
+    // them in hash order, which would make the same run's file differ from one process to the
+    // next (readers find them in the data and scan the chunks instead)
     let mut w = mcap::WriteOptions::new()
         .compression(None)
         .profile("")
+        .emit_message_indexes(false)
+        .emit_summary_records(false)
         .create(out)?;
     let none = BTreeMap::new();
     // schemas and channels
