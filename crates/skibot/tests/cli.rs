@@ -819,6 +819,23 @@ fn a_run_writes_an_mcap_file_that_reads_back() {
         v["entities"],
         serde_json::json!(["gates", "robot", "slope"])
     );
+    // the same run in another process writes the same file, byte for byte
+    let again = d.join("again");
+    let o = skibot(&[
+        "run",
+        "--out",
+        again.to_str().unwrap(),
+        "--quiet",
+        "--no-figures",
+        "--set",
+        "sim.duration_s=2.0",
+    ]);
+    assert!(o.status.success());
+    assert!(
+        std::fs::read(out.join("run.mcap")).unwrap()
+            == std::fs::read(again.join("run.mcap")).unwrap(),
+        "run.mcap differs between two runs of one scenario"
+    );
     // --no-log writes neither
     let out2 = d.join("nolog");
     let o = skibot(&[
