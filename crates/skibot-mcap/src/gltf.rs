@@ -103,67 +103,42 @@ pub fn write(out: &mut impl std::io::Write, log: &Log, scene: &Scene) -> Result<
             }
         }
     };
-    // the slope: a 1 m grid of triangles
-    let [x0, x1, y0, y1] = scene.extent;
-    let nx = ((x1 - x0).ceil() as usize).clamp(1, 400);
-    let ny = ((y1 - y0).ceil() as usize).clamp(1, 100);
-    let mut snow = Vec::with_capacity(18 * nx * ny);
-    let p = |i: usize, j: usize| {
-        let (x, y) = (
-            x0 + (x1 - x0) * i as f64 / nx as f64,
-            y0 + (y1 - y0) * j as f64 / ny as f64,
-        );
-        [x as f32, y as f32, (scene.ground)(x, y) as f32]
-    };
-    for i in 0..nx {
-        for j in 0..ny {
-            for (a, c) in [
-                (i, j),
-                (i + 1, j),
-                (i + 1, j + 1),
-                (i, j),
-                (i + 1, j + 1),
-                (i, j + 1),
-            ] {
-                snow.extend_from_slice(&p(a, c));
-            }
-        }
-    }
+    // the slope
+    let snow: Vec<f32> = scene
+        .slope_triangles()
+        .iter()
+        .flat_map(|p| p.map(|v| v as f32))
+        .collect();
     let snow_acc = b.floats(&snow, "VEC3", true);
-    let m_snow = material([0.93, 0.95, 1.0, 1.0], &mut materials);
+    let m_snow = material(Scene::SNOW, &mut materials);
     meshes.push(json!({"name": "snow", "primitives": [{"attributes": {"POSITION": snow_acc}, "material": m_snow}]}));
     nodes.push(json!({"name": "slope", "mesh": 0}));
     let cube_acc = b.floats(&unit_cube(), "VEC3", true);
+    // one cube mesh per colour
     let box_mesh = |rgba: [f64; 4], meshes: &mut Vec<Value>, materials: &mut Vec<Value>| {
         let m = material(rgba, materials);
-        meshes.push(json!({"primitives": [{"attributes": {"POSITION": cube_acc}, "material": m}]}));
-        meshes.len() - 1
+        let prim = json!({"primitives": [{"attributes": {"POSITION": cube_acc}, "material": m}]});
+        match meshes.iter().position(|x| *x == prim) {
+            Some(i) => i,
+            None => {
+                meshes.push(prim);
+                meshes.len() - 1
+            }
+        }
     };
     let mut world_children = vec![0usize];
     // the fences on their poles
-    for (k, f) in scene.fences.iter().enumerate() {
-        let g = (scene.ground)(f.x, f.y);
-        let rgba = if f.blue {
-            [0.05, 0.25, 0.8, 1.0]
+    for (k, f) in scene.fence_boxes() {
+        let mesh = box_mesh(f.rgba, &mut meshes, &mut materials);
+        let name = if f.name == "fence" {
+            format!("fence_{k}")
         } else {
-            [0.8, 0.08, 0.08, 1.0]
+            format!("fence_{k}_{}", f.name)
         };
-        let mesh = box_mesh(rgba, &mut meshes, &mut materials);
         nodes.push(json!({
-            "name": format!("fence_{k}"), "mesh": mesh,
-            "translation": [f.x, f.y, g + 0.05 + 0.5 * scene.fence[1]],
-            "scale": [0.01, scene.fence[0], scene.fence[1]],
+            "name": name, "mesh": mesh, "translation": f.centre, "scale": f.size,
         }));
         world_children.push(nodes.len() - 1);
-        let pole = box_mesh([0.5, 0.5, 0.55, 1.0], &mut meshes, &mut materials);
-        for (side, name) in [(-0.5, "right"), (0.5, "left")] {
-            nodes.push(json!({
-                "name": format!("fence_{k}_{name}_pole"), "mesh": pole,
-                "translation": [f.x, f.y + side * scene.fence[0], g + 0.6],
-                "scale": [0.02, 0.02, 1.2],
-            }));
-            world_children.push(nodes.len() - 1);
-        }
     }
     // the robot: a root moved along the path, its bodies moved in it
     let track = Track::new(log)?;

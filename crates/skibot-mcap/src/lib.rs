@@ -175,11 +175,12 @@ pub fn write<W: Write + Seek>(out: W, log: &Log, scene: &Scene) -> Result<(), Mc
     let track = Track::new(log)?;
     let t = track.t;
     let names = log.names();
+    let columns: Vec<&[f64]> = names.iter().map(|n| log.col(n)).collect();
     let mut next = f64::NEG_INFINITY;
     for i in 0..log.rows() {
         let mut row = serde_json::Map::new();
-        for n in names {
-            let v = log.col(n)[i];
+        for (n, c) in names.iter().zip(&columns) {
+            let v = c[i];
             row.insert(
                 n.clone(),
                 if v.is_finite() { json!(v) } else { Value::Null },
@@ -212,65 +213,98 @@ pub fn write<W: Write + Seek>(out: W, log: &Log, scene: &Scene) -> Result<(), Mc
 
 /// The slope as a triangle mesh (a 1 m grid with its bumps) and the fences on their poles.
 fn static_scene(s: &Scene) -> Value {
-    let [x0, x1, y0, y1] = s.extent;
-    let (nx, ny) = (
-        ((x1 - x0) / 1.0).ceil().clamp(1.0, 400.0) as usize,
-        ((y1 - y0) / 1.0).ceil().clamp(1.0, 100.0) as usize,
-    );
-    let p = |i: usize, j: usize| {
-        let (x, y) = (
-            x0 + (x1 - x0) * i as f64 / nx as f64,
-            y0 + (y1 - y0) * j as f64 / ny as f64,
-        );
-        json!({"x": x, "y": y, "z": (s.ground)(x, y)})
-    };
-    let mut points = Vec::with_capacity(6 * nx * ny);
-    for i in 0..nx {
-        for j in 0..ny {
-            for (a, b) in [
-                (i, j),
-                (i + 1, j),
-                (i + 1, j + 1),
-                (i, j),
-                (i + 1, j + 1),
-                (i, j + 1),
-            ] {
-                points.push(p(a, b));
-            }
-        }
-    }
+    let points: Vec<Value> = s
+        .slope_triangles()
+        .iter()
+        .map(|p| json!({"x": p[0], "y": p[1], "z": p[2]}))
+        .collect();
     let snow = json!({
         "pose": pose([0.0; 3], quat_yaw(0.0)), "points": points,
-        "color": {"r": 0.93, "g": 0.95, "b": 1.0, "a": 1.0}, "colors": [], "indices": [],
+        "color": {"r": Scene::SNOW[0], "g": Scene::SNOW[1], "b": Scene::SNOW[2], "a": 1.0}, "colors": [], "indices": [],
     });
-    let mut cubes = Vec::new();
-    for f in s.fences {
-        let g = (s.ground)(f.x, f.y);
-        let rgba = if f.blue {
-            [0.05, 0.25, 0.8, 1.0]
-        } else {
-            [0.8, 0.08, 0.08, 1.0]
-        };
-        // the panel faces uphill (its normal along x), its bottom 5 cm above the snow
-        cubes.push(cube(
-            [f.x, f.y, g + 0.05 + 0.5 * s.fence[1]],
-            quat_yaw(0.0),
-            [0.01, s.fence[0], s.fence[1]],
-            rgba,
-        ));
-        for side in [-0.5, 0.5] {
-            cubes.push(cube(
-                [f.x, f.y + side * s.fence[0], g + 0.6],
-                quat_yaw(0.0),
-                [0.02, 0.02, 1.2],
-                [0.5, 0.5, 0.55, 1.0],
-            ));
-        }
-    }
+    let cubes = s
+        .fence_boxes()
+        .iter()
+        .map(|(_, b)| cube(b.centre, quat_roll(b.roll), b.size, b.rgba))
+        .collect();
     json!({"deletions": [], "entities": [
         entity(0.0, "world", "slope", vec![], vec![], vec![snow]),
         entity(0.0, "world", "gates", cubes, vec![], vec![]),
     ]})
+}
+
+impl Scene<'_> {
+    /// Colour of the snow.
+    pub const SNOW: [f64; 4] = [0.93, 0.95, 1.0, 1.0];
+
+    /// The slope as triangles (three corners each, in order): a grid of about 1 m cells over
+    /// the extent, at most 400 x 100, with the snow's height.
+    pub fn slope_triangles(&self) -> Vec<[f64; 3]> {
+        let [x0, x1, y0, y1] = self.extent;
+        let nx = (x1 - x0).ceil().clamp(1.0, 400.0) as usize;
+        let ny = (y1 - y0).ceil().clamp(1.0, 100.0) as usize;
+        let p = |i: usize, j: usize| {
+            let (x, y) = (
+                x0 + (x1 - x0) * i as f64 / nx as f64,
+                y0 + (y1 - y0) * j as f64 / ny as f64,
+            );
+            [x, y, (self.ground)(x, y)]
+        };
+        let mut out = Vec::with_capacity(6 * nx * ny);
+        for i in 0..nx {
+            for j in 0..ny {
+                for (a, b) in [
+                    (i, j),
+                    (i + 1, j),
+                    (i + 1, j + 1),
+                    (i, j),
+                    (i + 1, j + 1),
+                    (i, j + 1),
+                ] {
+                    out.push(p(a, b));
+                }
+            }
+        }
+        out
+    }
+
+    /// Each fence's panel and its two poles as boxes in the world, with the fence's index: the
+    /// panel faces uphill (its normal along x), its bottom 5 cm above the snow, the 1.2 m poles
+    /// at its ends.
+    pub fn fence_boxes(&self) -> Vec<(usize, BodyBox)> {
+        let mut out = Vec::with_capacity(3 * self.fences.len());
+        for (k, f) in self.fences.iter().enumerate() {
+            let g = (self.ground)(f.x, f.y);
+            let rgba = if f.blue {
+                [0.05, 0.25, 0.8, 1.0]
+            } else {
+                [0.8, 0.08, 0.08, 1.0]
+            };
+            out.push((
+                k,
+                BodyBox {
+                    name: "fence",
+                    centre: [f.x, f.y, g + 0.05 + 0.5 * self.fence[1]],
+                    roll: 0.0,
+                    size: [0.01, self.fence[0], self.fence[1]],
+                    rgba,
+                },
+            ));
+            for (side, name) in [(-0.5, "right_pole"), (0.5, "left_pole")] {
+                out.push((
+                    k,
+                    BodyBox {
+                        name,
+                        centre: [f.x, f.y + side * self.fence[0], g + 0.6],
+                        roll: 0.0,
+                        size: [0.02, 0.02, 1.2],
+                        rgba: [0.5, 0.5, 0.55, 1.0],
+                    },
+                ));
+            }
+        }
+        out
+    }
 }
 
 /// The robot's path and state from a log: the columns the scenes are drawn from.
@@ -359,7 +393,13 @@ pub struct BodyBox {
 /// contacts = left y, z, right y, z; the lateral plane is the frame's y-z plane).
 pub fn robot_boxes(q: [f64; 4], cp: [f64; 4], ski_length: f64, torso_length: f64) -> [BodyBox; 6] {
     let [qy, qz, roll, torso] = q;
-    let ski = [0.9, 0.5, 0.1, 1.0];
+    let ski = |name, y: f64, z: f64| BodyBox {
+        name,
+        centre: [0.0, y, z + 0.01],
+        roll: 0.0,
+        size: [ski_length, 0.07, 0.02],
+        rgba: [0.9, 0.5, 0.1, 1.0],
+    };
     let dark = [0.25, 0.27, 0.3, 1.0];
     let a = roll + torso;
     let half = 0.5 * torso_length;
@@ -376,20 +416,8 @@ pub fn robot_boxes(q: [f64; 4], cp: [f64; 4], ski_length: f64, torso_length: f64
         }
     };
     [
-        BodyBox {
-            name: "left_ski",
-            centre: [0.0, cp[0], cp[1] + 0.01],
-            roll: 0.0,
-            size: [ski_length, 0.07, 0.02],
-            rgba: ski,
-        },
-        BodyBox {
-            name: "right_ski",
-            centre: [0.0, cp[2], cp[3] + 0.01],
-            roll: 0.0,
-            size: [ski_length, 0.07, 0.02],
-            rgba: ski,
-        },
+        ski("left_ski", cp[0], cp[1]),
+        ski("right_ski", cp[2], cp[3]),
         BodyBox {
             name: "pelvis",
             centre: [0.0, qy, qz],
