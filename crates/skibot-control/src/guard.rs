@@ -275,19 +275,28 @@ mod tests {
         assert!(w.filter(0.0, None).1);
     }
 
+    /// A healthy reading: knees at 0.5 rad, 90 N on each ski, 3 m/s.
+    fn frame() -> SensorFrame {
+        SensorFrame {
+            t: 0.0,
+            encoders: [0.5, 0.5, 0.0],
+            gyro_rate: 0.0,
+            inclination: 0.0,
+            force: [90.0, 90.0],
+            gps_speed: 3.0,
+            gps_time: 0.0,
+            gps_fresh: true,
+        }
+    }
+
     #[test]
     fn readings_out_of_range_keep_the_last_believable_one() {
         let mut g = SensorGuard::new(&LowerParams::default(), 100.0, 1e-3);
         let still = MotorCommand::default();
         let mut s = SensorFrame {
-            t: 0.0,
-            encoders: [0.5, 0.5, 0.0],
             gyro_rate: 0.1,
             inclination: 0.05,
-            force: [90.0, 90.0],
-            gps_speed: 3.0,
-            gps_time: 0.0,
-            gps_fresh: true,
+            ..frame()
         };
         assert!(!g.filter(&s, &still).1);
         s.gyro_rate = f64::NAN;
@@ -301,16 +310,7 @@ mod tests {
     #[test]
     fn a_still_encoder_of_a_moving_joint_is_carried_on_at_the_commanded_rate() {
         let mut g = SensorGuard::new(&LowerParams::default(), 100.0, 1e-3);
-        let s = SensorFrame {
-            t: 0.0,
-            encoders: [0.5, 0.5, 0.0],
-            gyro_rate: 0.0,
-            inclination: 0.0,
-            force: [90.0, 90.0],
-            gps_speed: 3.0,
-            gps_time: 0.0,
-            gps_fresh: true,
-        };
+        let s = frame();
         // the left knee commanded at 0.2 rad/s (20 rad/s at the motor), its reading still
         let moving = MotorCommand {
             velocity: [20.0, 0.0, 0.0],

@@ -10,6 +10,21 @@ fn skibot(args: &[&str]) -> Output {
         .expect("skibot runs")
 }
 
+/// `skibot run --out OUT --quiet --set sim.duration_s=SECONDS EXTRA...`.
+fn short_run(out: &std::path::Path, seconds: &str, extra: &[&str]) -> Output {
+    let duration = format!("sim.duration_s={seconds}");
+    let mut args = vec![
+        "run",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--set",
+        &duration,
+    ];
+    args.extend_from_slice(extra);
+    skibot(&args)
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("skibot-cli-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -425,18 +440,16 @@ fn inputs_that_crashed_are_run_or_refused_by_name() {
     let d = tmp("crashers");
     // a valid but small inclination acceleration bound: runs
     let run = d.join("run");
-    let o = skibot(&[
-        "run",
-        "--out",
-        run.to_str().unwrap(),
-        "--quiet",
-        "--no-log",
-        "--no-figures",
-        "--set",
-        "control.max_inclination_accel=0.4",
-        "--set",
-        "sim.duration_s=1.0",
-    ]);
+    let o = short_run(
+        &run,
+        "1.0",
+        &[
+            "--no-log",
+            "--no-figures",
+            "--set",
+            "control.max_inclination_accel=0.4",
+        ],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // a bump grid too fine to count
     let f = d.join("fine.toml");
@@ -562,15 +575,7 @@ fn a_run_folder_holds_one_run() {
     std::fs::write(out.join("zmp.png"), b"old").unwrap();
     std::fs::write(out.join("notes.txt"), b"mine").unwrap();
     std::fs::write(out.join(".skibot-run.lock"), "4000000000\n").unwrap();
-    let o = skibot(&[
-        "run",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--no-log",
-        "--set",
-        "sim.duration_s=1.0",
-    ]);
+    let o = short_run(&out, "1.0", &["--no-log"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(!out.join("frames").exists() && !out.join("zmp.png").exists());
     assert!(out.join("summary.json").exists() && out.join("notes.txt").exists());
@@ -749,17 +754,11 @@ fn a_resumed_sweep_equals_an_unbroken_one() {
 fn a_realtime_run_keeps_the_wall_clock_and_reports_its_deadlines() {
     let d = tmp("realtime");
     let started = std::time::Instant::now();
-    let o = skibot(&[
-        "run",
-        "--out",
-        d.join("run").to_str().unwrap(),
-        "--quiet",
-        "--no-log",
-        "--no-figures",
-        "--realtime",
-        "--set",
-        "sim.duration_s=0.3",
-    ]);
+    let o = short_run(
+        &d.join("run"),
+        "0.3",
+        &["--no-log", "--no-figures", "--realtime"],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // paced: it cannot be done before the simulated time has passed on the wall clock
     assert!(started.elapsed().as_secs_f64() >= 0.29);
@@ -777,15 +776,7 @@ fn a_realtime_run_keeps_the_wall_clock_and_reports_its_deadlines() {
 fn a_run_writes_an_mcap_file_that_reads_back() {
     let d = tmp("mcap");
     let out = d.join("run");
-    let o = skibot(&[
-        "run",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--no-figures",
-        "--set",
-        "sim.duration_s=2.0",
-    ]);
+    let o = short_run(&out, "2.0", &["--no-figures"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let script = concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -821,15 +812,7 @@ fn a_run_writes_an_mcap_file_that_reads_back() {
     );
     // the same run in another process writes the same file, byte for byte
     let again = d.join("again");
-    let o = skibot(&[
-        "run",
-        "--out",
-        again.to_str().unwrap(),
-        "--quiet",
-        "--no-figures",
-        "--set",
-        "sim.duration_s=2.0",
-    ]);
+    let o = short_run(&again, "2.0", &["--no-figures"]);
     assert!(o.status.success());
     assert!(
         std::fs::read(out.join("run.mcap")).unwrap()
@@ -838,15 +821,7 @@ fn a_run_writes_an_mcap_file_that_reads_back() {
     );
     // --no-log writes neither
     let out2 = d.join("nolog");
-    let o = skibot(&[
-        "run",
-        "--out",
-        out2.to_str().unwrap(),
-        "--quiet",
-        "--no-log",
-        "--set",
-        "sim.duration_s=1.0",
-    ]);
+    let o = short_run(&out2, "1.0", &["--no-log"]);
     assert!(o.status.success());
     assert!(!out2.join("run.mcap").exists());
 }
@@ -932,15 +907,7 @@ fn shards_merge_into_the_one_machine_sweep() {
 fn a_run_exports_as_gltf_that_reads_back() {
     let d = tmp("gltf");
     let out = d.join("run");
-    let o = skibot(&[
-        "run",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--no-figures",
-        "--set",
-        "sim.duration_s=2.0",
-    ]);
+    let o = short_run(&out, "2.0", &["--no-figures"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = skibot(&["export", "gltf", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -993,14 +960,7 @@ fn the_replay_page_is_served_on_loopback() {
     use std::io::{BufRead, Read, Write};
     let d = tmp("view");
     let out = d.join("run");
-    let o = skibot(&[
-        "run",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--set",
-        "sim.duration_s=2.0",
-    ]);
+    let o = short_run(&out, "2.0", &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let mut child = Command::new(env!("CARGO_BIN_EXE_skibot"))
         .args(["view", out.to_str().unwrap(), "--port", "0"])
