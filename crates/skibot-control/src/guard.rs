@@ -16,8 +16,8 @@ pub struct LowerParams {
     /// another stance when the commands stop would itself shake the robot).
     pub fallback_stance_m: f64,
     /// How fast the watchdog straightens the path, 1/m per s (0.1: a turn of 10 m radius
-    /// straightened in a second, at the pace the inclination can follow without lifting a
-    /// ski).
+    /// straightened in a second; a straight line at once lifted a ski, and 0.05 to 0.5 did
+    /// alike on seeds 500-549 of a 2 s silent upper level, docs/faults.md).
     pub fallback_curvature_rate: f64,
     /// Largest believable gyro rate, rad/s (20).
     pub max_gyro_rate: f64,

@@ -767,7 +767,18 @@ fn a_realtime_run_keeps_the_wall_clock_and_reports_its_deadlines() {
     assert_eq!(r["lower"]["ticks"], 300, "{r}");
     let upper = r["upper"]["ticks"].as_u64().unwrap();
     assert!((9..=10).contains(&upper), "{r}");
-    assert!(r["lower"]["jitter_us"][2].as_f64().unwrap() >= 0.0);
+    // the quantiles of each level's jitter and work are in order
+    for level in ["lower", "upper"] {
+        for what in ["jitter_us", "work_us"] {
+            let q: Vec<f64> = (0..3)
+                .map(|k| r[level][what][k].as_f64().unwrap())
+                .collect();
+            assert!(
+                0.0 <= q[0] && q[0] <= q[1] && q[1] <= q[2],
+                "{level} {what}: {q:?}"
+            );
+        }
+    }
 }
 
 /// Every run with a log also writes `run.mcap` (Foxglove schemas), read back here with the
