@@ -29,7 +29,8 @@ def mujoco_step_us(xml, steps):
     d = mujoco.MjData(m)
     best = float("inf")
     for _ in range(5):
-        mujoco.mj_resetData(m, d)
+        # the legs at the nominal extension (the linkage's knees bent, not straight)
+        mujoco.mj_resetDataKeyframe(m, d, m.key("nominal").id)
         t0 = time.perf_counter()
         # all the steps in one call: no Python between them
         mujoco.mj_step(m, d, nstep=steps)

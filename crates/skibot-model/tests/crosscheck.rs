@@ -61,15 +61,11 @@ fn write_cases(engine: &str) -> PathBuf {
         let field = Vec2::new(3.0 * r.next(), -9.81 + r.next());
         let qdd = body.forward_dynamics(&q, &qd, &tau, field, &[]).unwrap();
         let tau_inv = body.inverse_dynamics(&q, &qd, &qdd_in, field, &[]);
-        let arm: Vec<f64> = (0..NQ).map(|i| body.armature[i].inertia(q[i])).collect();
-        let arm_v: Vec<f64> = (0..NQ)
-            .map(|i| body.armature[i].velocity_force(q[i], qd[i]))
-            .collect();
         let com = body.center_of_mass(&body.kinematics(&q));
         cases.push(json!({
             "q": q, "qd": qd, "tau": tau, "field": [field.x, field.y],
             "qdd": qdd, "qdd_in": qdd_in, "tau_inv": tau_inv,
-            "armature": arm, "armature_velocity_force": arm_v, "com": [com.x, com.y],
+            "com": [com.x, com.y],
         }));
     }
     let doc = json!({

@@ -3,9 +3,9 @@
 //! forces the plant applied (actuators, joint friction, end stops) and its ski contact forces at
 //! their points, given to MuJoCo on the exported MJCF and Pinocchio on the exported URDF. Both must
 //! reproduce the plant's accelerations (forward) and forces (inverse): the equations' residual
-//! stays below 1e-9 N, far below 1e-6 of the robot's weight. The knees' reflected rotor inertia
-//! depends on the extension, which neither format expresses: each state carries its value (see
-//! `tools/crosscheck`). Set `SKIBOT_SKIP_CROSSCHECK=1` to skip without the Python packages.
+//! stays below 1e-9 N, far below 1e-6 of the robot's weight. The exported legs are linkages
+//! whose knees carry the motors' constant rotor inertia, so the extension's
+//! configuration-dependent inertia comes from the engines themselves (`tools/crosscheck`). Set `SKIBOT_SKIP_CROSSCHECK=1` to skip without the Python packages.
 
 use std::path::{Path, PathBuf};
 
@@ -54,15 +54,11 @@ fn write_replay(engine: &str) -> PathBuf {
             }
         }
         contact_cases += usize::from(tr.normal[0] + tr.normal[1] > 0.0);
-        let arm: Vec<f64> = (0..NQ).map(|i| body.armature[i].inertia(c.q[i])).collect();
-        let arm_v: Vec<f64> = (0..NQ)
-            .map(|i| body.armature[i].velocity_force(c.q[i], c.qd[i]))
-            .collect();
         let com = body.center_of_mass(&kin);
         cases.push(json!({
             "q": c.q, "qd": c.qd, "tau": tau, "field": tr.field,
             "qdd": tr.qdd, "qdd_in": tr.qdd, "tau_inv": tau,
-            "armature": arm, "armature_velocity_force": arm_v, "com": [com.x, com.y],
+            "com": [com.x, com.y],
         }));
     }
     assert!(cases.len() > 300, "{} states", cases.len());

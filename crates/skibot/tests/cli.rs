@@ -191,10 +191,13 @@ fn run_writes_summary_scenario_and_log_and_keeps_other_files() {
 fn the_model_exports_as_mjcf_and_urdf() {
     let o = skibot(&["model", "export", "--format", "mjcf"]);
     let x = String::from_utf8(o.stdout).unwrap();
-    assert!(x.contains("<mujoco") && x.contains("left_extension") && x.contains("torso"));
+    assert!(x.contains("<mujoco") && x.contains("left_knee") && x.contains("torso"));
+    // the legs as linkages, the rotor inertia on the knees
+    assert!(x.contains("left_knee_inner") && x.contains("armature") && x.contains("<equality>"));
     let o = skibot(&["model", "export", "--format", "urdf"]);
     let x = String::from_utf8(o.stdout).unwrap();
-    assert!(x.contains("<robot") && x.contains("prismatic"));
+    assert!(x.contains("<robot") && x.contains("prismatic") && x.contains("<mimic"));
+    assert_eq!(x.matches("reflectedInertia").count(), 3);
 }
 
 #[test]
