@@ -88,6 +88,7 @@ fn check(engine: &str, script: &str) {
         env!("CARGO_MANIFEST_DIR"),
         script,
         &dir,
+        &[],
     );
 }
 

@@ -426,6 +426,15 @@ impl Simulation {
         None
     }
 
+    /// Writes the last tick's log row, with the plant evaluated at the logged state for replay.
+    fn log_row<W: Write>(&self, w: &mut W) -> std::io::Result<()> {
+        let replay = self
+            .plant
+            .evaluate_now(&self.record.truth.motor_torque)
+            .ok();
+        log::write_row(w, &self.record, replay.as_ref())
+    }
+
     /// Runs to the end, logging every `sim.log_every`-th tick to `log` (CSV) and calling
     /// `progress(t)` now and then. The summary is returned even when the plant diverged (its
     /// outcome says so); only a failing log writer is an error.
@@ -482,7 +491,7 @@ impl Simulation {
             }
             if self.tick.is_multiple_of(every) || self.tick == 1 {
                 if let Some(w) = log.as_deref_mut() {
-                    log::write_row(w, &self.record)?;
+                    self.log_row(w)?;
                 }
             }
             if self.tick.is_multiple_of(flush_every) {
@@ -513,7 +522,7 @@ impl Simulation {
         };
         if let Some(w) = log {
             if !self.tick.is_multiple_of(every) {
-                log::write_row(w, &self.record)?;
+                self.log_row(w)?;
             }
             w.flush()?;
         }

@@ -3,6 +3,8 @@
 
 use std::io::Write;
 
+use skibot_plant::Truth;
+
 use crate::TickRecord;
 
 /// Every column of the log: name, unit, meaning.
@@ -25,7 +27,7 @@ pub const COLUMNS: &[(&str, &str, &str)] = &[
     ("qd_el", "m/s", "rate of q_el"),
     ("qd_er", "m/s", "rate of q_er"),
     ("qd_torso", "rad/s", "rate of q_torso"),
-    ("field_y", "m/s^2", "effective acceleration field in the lateral plane, along b (gravity, centrifugal)"),
+    ("field_y", "m/s^2", "effective acceleration field in the lateral plane, along b (gravity, centrifugal), at the logged state"),
     ("field_z", "m/s^2", "effective acceleration field, along the surface normal n"),
     ("act_el", "N", "force the left knee motor applies along the leg extension"),
     ("act_er", "N", "force the right knee motor applies along the leg extension"),
@@ -95,6 +97,26 @@ pub const COLUMNS: &[(&str, &str, &str)] = &[
     ("seen", "count", "gates perception reported in the last frame"),
     ("seen_bearing", "rad", "perception's tracked target: bearing of the nearest gate seen (0 when lost, as in the paper's fig. 16)"),
     ("seen_distance", "m", "perception's tracked target: its distance (the maximal distance when lost)"),
+    ("qdd_y", "m/s^2", "replay: acceleration of q_y at the logged state (the plant's forward dynamics under the tick's motor torques)"),
+    ("qdd_z", "m/s^2", "replay: acceleration of q_z"),
+    ("qdd_roll", "rad/s^2", "replay: acceleration of q_roll"),
+    ("qdd_el", "m/s^2", "replay: acceleration of q_el"),
+    ("qdd_er", "m/s^2", "replay: acceleration of q_er"),
+    ("qdd_torso", "rad/s^2", "replay: acceleration of q_torso"),
+    ("gf_y", "N", "replay: generalised force on q_y besides the contacts and the field (zero: the base is free)"),
+    ("gf_z", "N", "replay: generalised force on q_z besides the contacts and the field"),
+    ("gf_roll", "N m", "replay: generalised force on q_roll besides the contacts and the field"),
+    ("gf_el", "N", "replay: generalised force on q_el (knee motor, joint friction, end stop)"),
+    ("gf_er", "N", "replay: generalised force on q_er (knee motor, joint friction, end stop)"),
+    ("gf_torso", "N m", "replay: generalised force on q_torso (motor, joint friction, end stop)"),
+    ("fc_l_y", "N", "replay: left ski's contact force in S, lateral (normal and edge force on the snow's local normal)"),
+    ("fc_l_z", "N", "replay: left ski's contact force in S, normal"),
+    ("fc_r_y", "N", "replay: right ski's contact force in S, lateral"),
+    ("fc_r_z", "N", "replay: right ski's contact force in S, normal"),
+    ("pc_l_y", "m", "replay: the point where the left ski's contact force acts, in S, lateral"),
+    ("pc_l_z", "m", "replay: the point where the left ski's contact force acts, in S, normal"),
+    ("pc_r_y", "m", "replay: the point where the right ski's contact force acts, in S, lateral"),
+    ("pc_r_z", "m", "replay: the point where the right ski's contact force acts, in S, normal"),
 ];
 
 /// Writes the CSV header.
@@ -108,8 +130,14 @@ pub fn write_header<W: Write>(w: &mut W) -> std::io::Result<()> {
     w.write_all(b"\n")
 }
 
-/// Writes one row (same order as [`COLUMNS`]).
-pub fn write_row<W: Write>(w: &mut W, r: &TickRecord) -> std::io::Result<()> {
+/// Writes one row (same order as [`COLUMNS`]). `replay` is the plant evaluated at the logged
+/// state under the tick's motor torques (`Plant::evaluate_now`), what an engine needs to replay
+/// the row; `None` writes NaN there.
+pub fn write_row<W: Write>(
+    w: &mut W,
+    r: &TickRecord,
+    replay: Option<&Truth>,
+) -> std::io::Result<()> {
     let c = &r.plant;
     let tr = &r.truth;
     let lo = &r.lower;
@@ -120,7 +148,19 @@ pub fn write_row<W: Write>(w: &mut W, r: &TickRecord) -> std::io::Result<()> {
     } else {
         0.0
     };
-    let vals: [f64; 88] = [
+    let nan = [f64::NAN; 2];
+    // the field at the logged state, with which that state replays
+    let field = replay.map_or(tr.field, |t| t.field);
+    let (qdd, gf, fc, pc) = match replay {
+        Some(t) => (
+            t.qdd,
+            t.applied,
+            [t.contact_force(0), t.contact_force(1)].map(|f| [f.x, f.y]),
+            t.point,
+        ),
+        None => ([f64::NAN; 6], [f64::NAN; 6], [nan; 2], [nan; 2]),
+    };
+    let vals: [f64; 108] = [
         r.t,
         c.x,
         c.y,
@@ -139,8 +179,8 @@ pub fn write_row<W: Write>(w: &mut W, r: &TickRecord) -> std::io::Result<()> {
         c.qd[3],
         c.qd[4],
         c.qd[5],
-        tr.field[0],
-        tr.field[1],
+        field[0],
+        field[1],
         tr.actuator[3],
         tr.actuator[4],
         tr.actuator[5],
@@ -213,6 +253,26 @@ pub fn write_row<W: Write>(w: &mut W, r: &TickRecord) -> std::io::Result<()> {
         r.perception.count as f64,
         r.perception.target.bearing,
         r.perception.target.distance,
+        qdd[0],
+        qdd[1],
+        qdd[2],
+        qdd[3],
+        qdd[4],
+        qdd[5],
+        gf[0],
+        gf[1],
+        gf[2],
+        gf[3],
+        gf[4],
+        gf[5],
+        fc[0][0],
+        fc[0][1],
+        fc[1][0],
+        fc[1][1],
+        pc[0][0],
+        pc[0][1],
+        pc[1][0],
+        pc[1][1],
     ];
     for (i, v) in vals.iter().enumerate() {
         if i > 0 {
@@ -236,6 +296,6 @@ mod tests {
                 "docs/log.md lacks `{name}` ({unit})"
             );
         }
-        assert_eq!(COLUMNS.len(), 88);
+        assert_eq!(COLUMNS.len(), 108);
     }
 }

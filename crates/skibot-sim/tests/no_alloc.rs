@@ -47,7 +47,9 @@ fn ticks_do_not_allocate() {
     let before = ALLOCATIONS.load(Ordering::Relaxed);
     for _ in 0..5000 {
         let r = *sim.step().unwrap();
-        skibot_sim::log::write_row(&mut log, &r).unwrap();
+        // with the replay columns, as a run writes its rows
+        let replay = sim.plant.evaluate_now(&r.truth.motor_torque).ok();
+        skibot_sim::log::write_row(&mut log, &r, replay.as_ref()).unwrap();
     }
     let after = ALLOCATIONS.load(Ordering::Relaxed);
     assert_eq!(

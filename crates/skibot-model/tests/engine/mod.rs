@@ -13,9 +13,10 @@ pub fn skipped(what: &str) -> bool {
     skip
 }
 
-/// Runs `tools/crosscheck/<script> DIR` (from `manifest_dir`, a crate of this workspace), prints
-/// its report and panics, with it, when the check fails; removes `dir` when it passes.
-pub fn run(what: &str, manifest_dir: &str, script: &str, dir: &Path) {
+/// Runs `tools/crosscheck/<script> DIR ARGS...` (from `manifest_dir`, a crate of this
+/// workspace), prints its report and panics, with it, when the check fails; removes `dir` when
+/// it passes.
+pub fn run(what: &str, manifest_dir: &str, script: &str, dir: &Path, args: &[&str]) {
     let script = PathBuf::from(manifest_dir)
         .join("../../tools/crosscheck")
         .join(script);
@@ -23,6 +24,7 @@ pub fn run(what: &str, manifest_dir: &str, script: &str, dir: &Path) {
     let out = Command::new(&python)
         .arg(&script)
         .arg(dir)
+        .args(args)
         .output()
         .unwrap_or_else(|e| {
             panic!("cannot run {python}: {e} (set SKIBOT_SKIP_CROSSCHECK=1 to skip)")
