@@ -275,7 +275,7 @@ pub fn decode_header(key: Option<&Key>, bytes: &[u8]) -> Result<Header, Rejected
 /// Decodes a payload (the whole of it must be used).
 pub fn decode_payload<T: DeserializeOwned>(payload: &[u8]) -> Result<T, Rejected> {
     match postcard::take_from_bytes::<T>(payload) {
-        Ok((v, rest)) if rest.is_empty() => Ok(v),
+        Ok((v, [])) => Ok(v),
         Ok(_) => Err(Rejected::Payload("bytes left over".into())),
         Err(e) => Err(Rejected::Payload(e.to_string())),
     }
