@@ -272,6 +272,12 @@ pub fn decode_header(key: Option<&Key>, bytes: &[u8]) -> Result<Header, Rejected
     Ok(Header { kind, seq, len })
 }
 
+/// SHA-256 of `bytes` (both levels compare their scenarios' digests before a run).
+pub fn digest(bytes: &[u8]) -> [u8; 32] {
+    use sha2::Digest;
+    Sha256::digest(bytes).into()
+}
+
 /// Decodes a payload (the whole of it must be used).
 pub fn decode_payload<T: DeserializeOwned>(payload: &[u8]) -> Result<T, Rejected> {
     match postcard::take_from_bytes::<T>(payload) {
@@ -294,7 +300,7 @@ pub struct LinkCounts {
     pub malformed: u64,
     /// Dropped: not authenticated as the link requires, or with a tag that does not match.
     pub forged: u64,
-    /// Dropped: from an address other than the peer's.
+    /// Dropped: well-formed and authenticated, but from an address other than the peer's.
     pub stranger: u64,
     /// Dropped: a sequence number already seen or older (replays, stale answers).
     pub replayed: u64,
@@ -428,11 +434,9 @@ impl Endpoint {
                     })
                 }
             };
-            if peer.is_some_and(|p| p != from) {
-                self.counts.stranger += 1;
-                continue;
-            }
+            // every frame is checked (a forged one may claim the peer's address), then its sender
             match decode_header(self.key.as_ref(), &self.buf[..n]) {
+                Ok(_) if peer.is_some_and(|p| p != from) => self.counts.stranger += 1,
                 Ok(header) => {
                     self.counts.received += 1;
                     return Ok(Some(Received { from, header }));

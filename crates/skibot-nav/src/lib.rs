@@ -191,7 +191,7 @@ impl NavParams {
 }
 
 /// A gate as navigation knows it: its accumulated position estimate.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Landmark {
     /// Estimated position down the slope, m.
     pub x: f64,
@@ -208,7 +208,7 @@ pub struct Landmark {
 }
 
 /// What navigation is doing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum Mode {
     /// No gate ahead: running down the fall line.
     #[default]
@@ -220,7 +220,7 @@ pub enum Mode {
 }
 
 /// Navigation's internals of one step (for logging and figures).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct NavDetail {
     /// Mode.
     pub mode: Mode,

@@ -25,6 +25,11 @@ pub struct LinkParams {
     pub latency_ms: f64,
     /// Extra delay, uniform between 0 and this, ms (0).
     pub jitter_ms: f64,
+    /// The shared secret of the UDP link between the levels (`skibot lower`, `skibot upper`,
+    /// `run --split`): a file of at least 16 bytes, relative to the scenario file's folder; every
+    /// frame then carries an HMAC-SHA256 tag and may cross a network. Empty (the default): no
+    /// key, and the link binds to loopback only.
+    pub key_file: String,
 }
 
 impl Default for LinkParams {
@@ -35,6 +40,7 @@ impl Default for LinkParams {
             reorder: 0.0,
             latency_ms: 0.0,
             jitter_ms: 0.0,
+            key_file: String::new(),
         }
     }
 }

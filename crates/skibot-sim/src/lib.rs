@@ -13,7 +13,9 @@ pub mod optimal;
 pub mod programme;
 pub mod realtime;
 pub mod scenario;
+pub mod split;
 pub mod summary;
+pub mod upper;
 pub mod vision;
 
 use std::io::Write;
@@ -23,12 +25,13 @@ use skibot_model::RobotModel;
 pub use skibot_msgs::FenceColor;
 use skibot_msgs::Perception;
 use skibot_msgs::{LowerCommand, LowerState, MotorCommand, SensorFrame};
-use skibot_nav::{NavDetail, Navigator};
+use skibot_nav::NavDetail;
 pub use skibot_plant::perception::Source as PerceptionSource;
 use skibot_plant::perception::{GateTruth, GeometricPerception};
 use skibot_plant::{Continuous, Plant, PlantError, PlantModel, Sensors, Truth};
 use skibot_world::GateColor;
 use skibot_world::Terrain;
+use upper::{LocalUpper, UpperInput, UpperLevel};
 
 pub use scenario::{Prepared, Scenario, ScenarioError, Upper, PRESETS};
 pub use summary::{GateResult, Outcome, Summary};
@@ -92,8 +95,8 @@ pub struct Simulation {
     command: LowerCommand,
     record: TickRecord,
     tracker: summary::Tracker,
-    programme: programme::ProgrammeRunner,
-    navigator: Navigator,
+    /// The upper level: navigation or the radius programme, in this process or over the link.
+    upper: Box<dyn UpperLevel>,
     perception_model: GeometricPerception,
     gates: Vec<GateTruth>,
     perception: Perception,
@@ -151,7 +154,7 @@ impl Simulation {
             .flatten();
         let tracker =
             summary::Tracker::new(s, &plant.model.terrain, optimal.as_ref().map(|o| o.time_s));
-        let model_nav = model.clone();
+        let upper = Box::new(LocalUpper::new(s, &model));
         Self {
             scenario: s.clone(),
             model,
@@ -166,14 +169,7 @@ impl Simulation {
             },
             record: TickRecord::default(),
             tracker,
-            programme: programme::ProgrammeRunner::new(c.start_heading_deg.to_radians()),
-            navigator: Navigator::new(
-                &s.navigation,
-                &model_nav,
-                [c.start_x_m, c.start_y_m],
-                c.start_heading_deg.to_radians(),
-                c.flip_sides,
-            ),
+            upper,
             perception_model: GeometricPerception::new(&s.perception, s.seed),
             gates: c
                 .gates
@@ -242,6 +238,12 @@ impl Simulation {
         self.pacer = Some(realtime::Pacer::new(self.dt, upper));
     }
 
+    /// Replaces the upper level (by default the scenario's, in this process), e.g. with a
+    /// [`split::RemoteUpper`] answering over the UDP link.
+    pub fn set_upper(&mut self, upper: Box<dyn UpperLevel>) {
+        self.upper = upper;
+    }
+
     /// What the link did so far.
     pub fn link_counts(&self) -> faults::LinkCounts {
         self.link.counts
@@ -265,6 +267,34 @@ impl Simulation {
                 > ((k - 1.0) * r.navigation_hz / r.control_hz).floor()
     }
 
+    /// Perception for the upper step at `t`: the camera and vision, or the geometric model of
+    /// what the camera would see, from the true pose (the world's side of the camera).
+    fn perceive(&mut self, t: f64, up: &LowerState, gps_speed: f64) {
+        // the camera looks along the direction of travel from above the skis
+        let st = &self.plant.state;
+        let tr = &st.truth;
+        let lat = 0.5 * (tr.point[0][0] + tr.point[1][0]);
+        let (x, y) = (st.c.x - lat * st.c.phi.sin(), st.c.y + lat * st.c.phi.cos());
+        let by_vision = self.scenario.perception.source == PerceptionSource::Vision;
+        let blackout = faults::within(&self.scenario.faults.camera_blackout, t);
+        self.perception = match self.vision.as_mut() {
+            Some(v) if by_vision => {
+                v.frame += 1;
+                v.render_camera(&self.scenario, &self.plant);
+                let heading = self.upper.heading();
+                let p = v.perceive(&self.scenario, t, up, heading, gps_speed);
+                // one frame of latency
+                std::mem::replace(&mut v.pending, p)
+            }
+            _ => self
+                .perception_model
+                .observe(t, x, y, st.c.phi, &self.gates),
+        };
+        if blackout {
+            self.perception = Perception::nothing(t, self.scenario.perception.range_m);
+        }
+    }
+
     /// Runs one control tick and returns its record.
     pub fn step(&mut self) -> Result<&TickRecord, PlantError> {
         let t = self.tick as f64 * self.dt;
@@ -275,48 +305,30 @@ impl Simulation {
         if self.upper_level_due() {
             self.seq += 1;
             let up = self.record.lower;
-            let command = match self.scenario.upper {
-                Upper::Programme => {
-                    self.programme
-                        .command(&self.scenario.programme, &self.model, t, &up, self.seq)
-                }
-                Upper::Navigation => {
-                    // the camera looks along the direction of travel from above the skis
-                    let st = &self.plant.state;
-                    let tr = &st.truth;
-                    let lat = 0.5 * (tr.point[0][0] + tr.point[1][0]);
-                    let (x, y) = (st.c.x - lat * st.c.phi.sin(), st.c.y + lat * st.c.phi.cos());
-                    let by_vision = self.scenario.perception.source == PerceptionSource::Vision;
-                    let blackout = faults::within(&self.scenario.faults.camera_blackout, t);
-                    self.perception = match self.vision.as_mut() {
-                        Some(v) if by_vision => {
-                            v.frame += 1;
-                            v.render_camera(&self.scenario, &self.plant);
-                            let heading = self.navigator.pose()[2];
-                            let p = v.perceive(&self.scenario, t, &up, heading, sensor.gps_speed);
-                            // one frame of latency
-                            std::mem::replace(&mut v.pending, p)
-                        }
-                        _ => self
-                            .perception_model
-                            .observe(t, x, y, st.c.phi, &self.gates),
-                    };
-                    if blackout {
-                        self.perception = Perception::nothing(t, self.scenario.perception.range_m);
-                    }
-                    let (cmd, nav) =
-                        self.navigator
-                            .step(t, &up, sensor.gps_speed, &self.perception, self.seq);
-                    self.nav = nav;
-                    cmd
-                }
+            if self.scenario.upper == Upper::Navigation {
+                self.perceive(t, &up, sensor.gps_speed);
+            }
+            let input = UpperInput {
+                t,
+                seq: self.seq,
+                lower: up,
+                gps_speed: sensor.gps_speed,
+                perception: self.perception,
             };
+            let answer = self.upper.step(&input);
+            if let Some(a) = &answer {
+                if self.scenario.upper == Upper::Navigation {
+                    self.nav = a.nav;
+                }
+            }
             // the upper level's command goes down the link, unless the upper level is silent
-            if !faults::within(&self.scenario.faults.upper_silent, t) {
+            if let Some(a) =
+                answer.filter(|_| !faults::within(&self.scenario.faults.upper_silent, t))
+            {
                 let period = (self.scenario.rates.control_hz / self.scenario.rates.navigation_hz)
                     .round()
                     .max(1.0) as u64;
-                self.link.send(command, self.tick, self.dt, period);
+                self.link.send(a.command, self.tick, self.dt, period);
             }
         }
         // the lower level follows the newest command it holds while it is fresh
@@ -396,7 +408,7 @@ impl Simulation {
 
     /// The gates navigation has estimated so far (paper fig. 19).
     pub fn landmarks(&self) -> &[skibot_nav::Landmark] {
-        self.navigator.landmarks()
+        self.upper.landmarks()
     }
 
     /// The state reported up by the lower level in the last tick.
@@ -527,6 +539,7 @@ impl Simulation {
             w.flush()?;
         }
         progress(self.plant.state.t);
+        self.upper.finish();
         let mut summary = self.tracker.summary(
             outcome,
             &self.scenario,
@@ -537,6 +550,7 @@ impl Simulation {
         summary.sensor_rejections = self.guard.rejected;
         summary.link = self.link.counts;
         summary.realtime = self.pacer.as_ref().map(|p| p.report());
+        summary.udp = self.upper.link();
         Ok(summary)
     }
 }

@@ -116,6 +116,10 @@ pub struct Summary {
     /// What the link between the levels did to the commands.
     #[serde(default)]
     pub link: crate::faults::LinkCounts,
+    /// What crossed the UDP link to the upper level and what was dropped, when it ran in
+    /// another process (`skibot lower`, `run --split`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub udp: Option<skibot_link::LinkCounts>,
     /// Deadline statistics of each level, when the run was held to the wall clock.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub realtime: Option<crate::realtime::RealtimeReport>,
@@ -272,6 +276,7 @@ impl Tracker {
             watchdog_held_s: 0.0,
             sensor_rejections: 0,
             link: Default::default(),
+            udp: None,
             realtime: None,
         }
     }

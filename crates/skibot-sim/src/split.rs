@@ -1,0 +1,331 @@
+//! The upper level in another process, over the UDP link (paper section 2: the lower level on
+//! its real-time target, the upper level on a PC, linked by Ethernet/UDP).
+//!
+//! The lower level (`skibot lower --listen ADDR`, or `skibot run --split`) runs the plant, the
+//! sensors, the world's side of the camera and the lower level; the upper level
+//! (`skibot upper --connect ADDR`) runs navigation or the radius programme. Frames are those of
+//! `skibot-link`:
+//!
+//! 1. The upper level sends `Hello` (the protocol and its scenario's digest) until the lower
+//!    level answers `Hello`; a different scenario is refused on both sides.
+//! 2. At each upper step the lower level sends `Input(seq)` ([`UpperInput`]) and waits for
+//!    `Output(seq)` ([`UpperOutput`]): lock-step, so a split run logs what an in-process run
+//!    logs, byte for byte. It sends again every [`RESEND`] and gives up after
+//!    [`SplitParams::answer_timeout`]: the step then has no command and the lower level's
+//!    watchdog takes over if that goes on. The upper level answers a repeated input with its
+//!    cached answer (it never steps twice) and drops older ones as replays; the lower level
+//!    drops answers to other steps.
+//! 3. At the end the lower level sends `Bye`; the upper level answers `Final` with its gate
+//!    estimates and exits.
+
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+use skibot_link::{Endpoint, Key, Kind, LinkCounts, LinkError};
+use skibot_nav::Landmark;
+
+use crate::scenario::Scenario;
+use crate::upper::{LocalUpper, UpperInput, UpperLevel, UpperOutput};
+
+/// The protocol's version (in `Hello`).
+pub const PROTOCOL: u32 = 1;
+/// How often an unanswered frame is sent again.
+pub const RESEND: Duration = Duration::from_millis(50);
+/// Most gate estimates `Final` carries.
+const MAX_FINAL: usize = 32;
+
+/// `Hello`'s payload.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Hello {
+    /// [`PROTOCOL`].
+    pub protocol: u32,
+    /// SHA-256 of the scenario (its TOML as `Scenario::to_toml` writes it).
+    pub scenario: [u8; 32],
+}
+
+impl Hello {
+    fn of(s: &Scenario) -> Self {
+        Self {
+            protocol: PROTOCOL,
+            scenario: skibot_link::digest(s.to_toml().as_bytes()),
+        }
+    }
+}
+
+/// Errors of the split.
+#[derive(Debug, thiserror::Error)]
+pub enum SplitError {
+    /// The link failed.
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    /// Nobody came.
+    #[error("no upper level said hello within {0:.0} s")]
+    NoUpper(f64),
+    /// Nobody answered.
+    #[error("no lower level answered at {addr} within {secs:.0} s")]
+    NoLower {
+        /// Where.
+        addr: SocketAddr,
+        /// How long.
+        secs: f64,
+    },
+    /// The other side runs something else.
+    #[error("the other level runs {0}: start both with the same scenario file")]
+    Mismatch(&'static str),
+    /// The lower level went quiet in the middle of a run.
+    #[error("the lower level sent nothing for {0:.0} s")]
+    LowerSilent(f64),
+}
+
+/// Timing of the split (not part of the scenario: how long to wait for a process).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SplitParams {
+    /// How long the lower level waits for the upper's hello, and the upper for the lower's.
+    pub connect_timeout: Duration,
+    /// How long the lower level waits for an answer before going on without one.
+    pub answer_timeout: Duration,
+    /// How long the upper level waits for the next frame before it gives up.
+    pub idle_timeout: Duration,
+}
+
+impl Default for SplitParams {
+    fn default() -> Self {
+        Self {
+            connect_timeout: Duration::from_secs(30),
+            answer_timeout: Duration::from_secs(2),
+            idle_timeout: Duration::from_secs(30),
+        }
+    }
+}
+
+/// The lower level's side: the upper level, as it answers over the link.
+#[derive(Debug)]
+pub struct RemoteUpper {
+    ep: Endpoint,
+    peer: SocketAddr,
+    hello: Hello,
+    heading: f64,
+    landmarks: Vec<Landmark>,
+    params: SplitParams,
+}
+
+impl RemoteUpper {
+    /// Binds the lower level's end of the link at `addr` (see [`RemoteUpper::accept`]).
+    pub fn bind(addr: SocketAddr, key: Option<Key>) -> Result<Endpoint, SplitError> {
+        Ok(Endpoint::bind(addr, key)?)
+    }
+
+    /// Waits on `ep` for an upper level running `scenario` to say hello, and answers it.
+    pub fn accept(
+        mut ep: Endpoint,
+        scenario: &Scenario,
+        params: SplitParams,
+    ) -> Result<Self, SplitError> {
+        let hello = Hello::of(scenario);
+        let deadline = Instant::now() + params.connect_timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let Some(r) = ep.recv(left, None)? else {
+                return Err(SplitError::NoUpper(params.connect_timeout.as_secs_f64()));
+            };
+            if r.header.kind != Kind::Hello {
+                continue;
+            }
+            let Ok(theirs) = ep.payload::<Hello>(&r) else {
+                continue;
+            };
+            ep.send(r.from, Kind::Hello, 0, &hello)?;
+            if theirs.protocol != PROTOCOL {
+                return Err(SplitError::Mismatch("another protocol version"));
+            }
+            if theirs != hello {
+                return Err(SplitError::Mismatch("another scenario"));
+            }
+            let c = &scenario.course;
+            return Ok(Self {
+                ep,
+                peer: r.from,
+                hello,
+                heading: c.start_heading_deg.to_radians(),
+                landmarks: Vec::new(),
+                params,
+            });
+        }
+    }
+
+    /// The answer to step `seq`, waiting at most until `deadline`.
+    fn answer(&mut self, seq: u32, input: &UpperInput, deadline: Instant) -> Option<UpperOutput> {
+        loop {
+            let now = Instant::now();
+            if now >= deadline {
+                self.ep.counts.timeouts += 1;
+                return None;
+            }
+            self.ep.send(self.peer, Kind::Input, seq, input).ok()?;
+            let until = (now + RESEND).min(deadline);
+            while let Ok(Some(r)) = self.ep.recv(
+                until.saturating_duration_since(Instant::now()),
+                Some(self.peer),
+            ) {
+                match r.header.kind {
+                    Kind::Output if r.header.seq == seq => {
+                        if let Ok(out) = self.ep.payload::<UpperOutput>(&r) {
+                            return Some(out);
+                        }
+                    }
+                    Kind::Output => self.ep.counts.replayed += 1,
+                    // a hello again (the answer to it was lost): answer it again
+                    Kind::Hello => {
+                        let h = self.hello;
+                        let _ = self.ep.send(self.peer, Kind::Hello, 0, &h);
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+}
+
+impl UpperLevel for RemoteUpper {
+    fn step(&mut self, input: &UpperInput) -> Option<UpperOutput> {
+        let deadline = Instant::now() + self.params.answer_timeout;
+        let out = self.answer(input.seq, input, deadline)?;
+        self.heading = out.heading;
+        Some(out)
+    }
+
+    fn heading(&self) -> f64 {
+        self.heading
+    }
+
+    fn landmarks(&self) -> &[Landmark] {
+        &self.landmarks
+    }
+
+    fn finish(&mut self) {
+        let deadline = Instant::now() + Duration::from_secs(1);
+        while Instant::now() < deadline {
+            if self.ep.send(self.peer, Kind::Bye, 0, &()).is_err() {
+                return;
+            }
+            let until = Instant::now() + RESEND;
+            while let Ok(Some(r)) = self.ep.recv(
+                until.saturating_duration_since(Instant::now()),
+                Some(self.peer),
+            ) {
+                if r.header.kind == Kind::Final {
+                    if let Ok(l) = self.ep.payload::<Vec<Landmark>>(&r) {
+                        self.landmarks = l;
+                        return;
+                    }
+                }
+            }
+        }
+    }
+
+    fn link(&self) -> Option<LinkCounts> {
+        Some(self.ep.counts)
+    }
+}
+
+/// What the upper level did over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct ServeReport {
+    /// Steps it made.
+    pub steps: u64,
+    /// Inputs answered from the cache (the lower level sent again).
+    pub repeated: u64,
+    /// The link's counts.
+    pub link: LinkCounts,
+}
+
+/// The upper level's side: connects to the lower level at `lower`, then answers its inputs
+/// with the scenario's upper level until `Bye`.
+pub fn serve(
+    lower: SocketAddr,
+    key: Option<Key>,
+    scenario: &Scenario,
+    params: SplitParams,
+) -> Result<ServeReport, SplitError> {
+    let local: SocketAddr = if lower.ip().is_loopback() {
+        ([127, 0, 0, 1], 0).into()
+    } else if lower.is_ipv4() {
+        ([0, 0, 0, 0], 0).into()
+    } else {
+        (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
+    };
+    let mut ep = Endpoint::bind(local, key)?;
+    let hello = Hello::of(scenario);
+    // 1. hello until the lower level answers
+    let deadline = Instant::now() + params.connect_timeout;
+    loop {
+        if Instant::now() >= deadline {
+            return Err(SplitError::NoLower {
+                addr: lower,
+                secs: params.connect_timeout.as_secs_f64(),
+            });
+        }
+        ep.send(lower, Kind::Hello, 0, &hello)?;
+        if let Some(r) = ep.recv(RESEND * 4, Some(lower))? {
+            if r.header.kind == Kind::Hello {
+                match ep.payload::<Hello>(&r) {
+                    Ok(h) if h == hello => break,
+                    Ok(_) => return Err(SplitError::Mismatch("another scenario")),
+                    Err(_) => {}
+                }
+            }
+        }
+    }
+    // 2. answer each step once, the same answer to a repeated input
+    let model = skibot_model::RobotModel::new(&scenario.robot, &scenario.ski, &scenario.motor);
+    let mut upper = LocalUpper::new(scenario, &model);
+    let mut last: Option<(u32, UpperOutput)> = None;
+    let (mut steps, mut repeated) = (0, 0);
+    loop {
+        let Some(r) = ep.recv(params.idle_timeout, Some(lower))? else {
+            return Err(SplitError::LowerSilent(params.idle_timeout.as_secs_f64()));
+        };
+        match r.header.kind {
+            Kind::Input => {
+                let seq = r.header.seq;
+                match last {
+                    Some((s, out)) if s == seq => {
+                        repeated += 1;
+                        ep.send(lower, Kind::Output, seq, &out)?;
+                    }
+                    Some((s, _)) if seq < s => ep.counts.replayed += 1,
+                    _ => {
+                        let Ok(input) = ep.payload::<UpperInput>(&r) else {
+                            continue;
+                        };
+                        if input.seq != seq {
+                            ep.counts.malformed += 1;
+                            continue;
+                        }
+                        let Some(out) = upper.step(&input) else {
+                            continue;
+                        };
+                        steps += 1;
+                        last = Some((seq, out));
+                        ep.send(lower, Kind::Output, seq, &out)?;
+                    }
+                }
+            }
+            Kind::Bye => {
+                let l = upper.landmarks();
+                let l = l[..l.len().min(MAX_FINAL)].to_vec();
+                // said a few times: a lost Final only loses the figure's estimates
+                for _ in 0..3 {
+                    ep.send(lower, Kind::Final, 0, &l)?;
+                }
+                return Ok(ServeReport {
+                    steps,
+                    repeated,
+                    link: ep.counts,
+                });
+            }
+            _ => {}
+        }
+    }
+}

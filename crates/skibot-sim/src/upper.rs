@@ -1,0 +1,119 @@
+//! The upper level as a block (paper section 2: navigation and vision above the lower level's
+//! stability and joints): at each of its steps it gets an [`UpperInput`] and answers an
+//! [`UpperOutput`]. [`LocalUpper`] runs the radius programme or the navigator in this process;
+//! `split::RemoteUpper` asks another process over the UDP link. Both are [`UpperLevel`]s, so
+//! the simulation's schedule is the same whichever answers.
+
+use serde::{Deserialize, Serialize};
+use skibot_model::RobotModel;
+use skibot_msgs::{LowerCommand, LowerState, Perception};
+use skibot_nav::{Landmark, NavDetail, Navigator};
+
+use crate::programme::{Programme, ProgrammeRunner};
+use crate::scenario::{Scenario, Upper};
+
+/// What the upper level gets at one of its steps.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct UpperInput {
+    /// Simulated time, s.
+    pub t: f64,
+    /// The step's sequence number (the command's).
+    pub seq: u32,
+    /// The lower level's last report.
+    pub lower: LowerState,
+    /// The GPS speed the lower level last read, m/s.
+    pub gps_speed: f64,
+    /// What perception reported for this step.
+    pub perception: Perception,
+}
+
+/// What the upper level answers.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct UpperOutput {
+    /// The command for the lower level.
+    pub command: LowerCommand,
+    /// Navigation's internals of the step (default for the programme).
+    pub nav: NavDetail,
+    /// The heading navigation estimates after the step, rad (the camera's bearings are
+    /// measured from it).
+    pub heading: f64,
+}
+
+/// An upper level: navigation or the radius programme, here or elsewhere.
+pub trait UpperLevel: Send {
+    /// One step. `None`: no answer came (a remote upper level that timed out); the lower
+    /// level then gets no command this step.
+    fn step(&mut self, input: &UpperInput) -> Option<UpperOutput>;
+    /// The heading navigation estimates now, rad.
+    fn heading(&self) -> f64;
+    /// The gates estimated so far (paper fig. 19).
+    fn landmarks(&self) -> &[Landmark];
+    /// The run is over (a remote upper level is told so and sends its estimates).
+    fn finish(&mut self) {}
+    /// What the link to it did, when it is remote.
+    fn link(&self) -> Option<skibot_link::LinkCounts> {
+        None
+    }
+}
+
+/// The upper level in this process.
+#[derive(Debug, Clone)]
+pub struct LocalUpper {
+    upper: Upper,
+    programme: Programme,
+    model: RobotModel,
+    runner: ProgrammeRunner,
+    navigator: Navigator,
+}
+
+impl LocalUpper {
+    /// The scenario's upper level, with the robot's own model (the design).
+    pub fn new(s: &Scenario, model: &RobotModel) -> Self {
+        let c = &s.course;
+        Self {
+            upper: s.upper,
+            programme: s.programme.clone(),
+            model: model.clone(),
+            runner: ProgrammeRunner::new(c.start_heading_deg.to_radians()),
+            navigator: Navigator::new(
+                &s.navigation,
+                model,
+                [c.start_x_m, c.start_y_m],
+                c.start_heading_deg.to_radians(),
+                c.flip_sides,
+            ),
+        }
+    }
+}
+
+impl UpperLevel for LocalUpper {
+    fn step(&mut self, i: &UpperInput) -> Option<UpperOutput> {
+        Some(match self.upper {
+            Upper::Programme => UpperOutput {
+                command: self
+                    .runner
+                    .command(&self.programme, &self.model, i.t, &i.lower, i.seq),
+                nav: NavDetail::default(),
+                heading: self.navigator.pose()[2],
+            },
+            Upper::Navigation => {
+                let (command, nav) =
+                    self.navigator
+                        .step(i.t, &i.lower, i.gps_speed, &i.perception, i.seq);
+                UpperOutput {
+                    command,
+                    nav,
+                    heading: self.navigator.pose()[2],
+                }
+            }
+        })
+    }
+
+    fn heading(&self) -> f64 {
+        self.navigator.pose()[2]
+    }
+
+    fn landmarks(&self) -> &[Landmark] {
+        self.navigator.landmarks()
+    }
+}
