@@ -59,6 +59,70 @@ enum Command {
         /// misses and jitter.
         #[arg(long)]
         realtime: bool,
+        /// Run the upper level (navigation or the programme) in a second process linked over
+        /// UDP on loopback, in lock-step: the same log as in one process (paper section 2).
+        #[arg(long)]
+        split: bool,
+        /// The UDP link's key (overrides the scenario's `link.key_file`).
+        #[arg(long)]
+        key_file: Option<PathBuf>,
+    },
+    /// The lower level (plant, sensors, stability control) of a split run: listens on ADDR for
+    /// `skibot upper --connect ADDR` with the same scenario, then runs and writes as `run` does.
+    Lower {
+        /// Address to listen on, IP:PORT (loopback only without a key).
+        #[arg(long)]
+        listen: String,
+        /// Scenario file (TOML); omit for the built-in default.
+        scenario: Option<PathBuf>,
+        /// Run a built-in scenario instead.
+        #[arg(long, conflicts_with = "scenario")]
+        preset: Option<String>,
+        /// Output directory.
+        #[arg(long, default_value = "runs/latest")]
+        out: PathBuf,
+        /// Override the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+        /// Do not write the time-series log.
+        #[arg(long)]
+        no_log: bool,
+        /// Override a scenario value (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Do not draw the figures and index.html.
+        #[arg(long)]
+        no_figures: bool,
+        /// Hold the run to the wall clock.
+        #[arg(long)]
+        realtime: bool,
+        /// The UDP link's key (overrides the scenario's `link.key_file`).
+        #[arg(long)]
+        key_file: Option<PathBuf>,
+    },
+    /// The upper level (perception's answer to navigation, or the radius programme) of a split
+    /// run: connects to `skibot lower --listen ADDR` and answers it until the run ends.
+    Upper {
+        /// The lower level's address, IP:PORT.
+        #[arg(long)]
+        connect: String,
+        /// Scenario file (TOML), the lower level's; omit for the built-in default.
+        scenario: Option<PathBuf>,
+        /// Run a built-in scenario instead.
+        #[arg(long, conflicts_with = "scenario")]
+        preset: Option<String>,
+        /// Override the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Override a scenario value (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// The UDP link's key (overrides the scenario's `link.key_file`).
+        #[arg(long)]
+        key_file: Option<PathBuf>,
     },
     /// Draw the figures and index.html of a run directory again (optionally with the ZMP of a
     /// torso-locked run of the same scenario beside it).
@@ -311,6 +375,7 @@ enum ModelCommand {
 }
 
 mod rundir;
+mod split;
 mod sweep;
 mod view;
 
@@ -557,18 +622,61 @@ fn optimal(
 }
 
 #[allow(clippy::too_many_arguments)]
+/// What a run writes and how it runs.
+struct RunFlags {
+    quiet: bool,
+    no_log: bool,
+    no_figures: bool,
+    compare_torso: bool,
+    realtime: bool,
+}
+
+/// The arguments that give a child `skibot upper` the same scenario as this run.
+fn child_args(
+    scenario: Option<&Path>,
+    preset: Option<&str>,
+    sets: &[String],
+    seed: Option<u64>,
+) -> Vec<String> {
+    let mut a = Vec::new();
+    if let Some(p) = scenario {
+        a.push(
+            std::path::absolute(p)
+                .unwrap_or_else(|_| p.to_path_buf())
+                .display()
+                .to_string(),
+        );
+    }
+    if let Some(p) = preset {
+        a.extend(["--preset".to_string(), p.to_string()]);
+    }
+    for s in sets {
+        a.extend(["--set".to_string(), s.clone()]);
+    }
+    if let Some(seed) = seed {
+        a.extend(["--seed".to_string(), seed.to_string()]);
+    }
+    a
+}
+
+#[allow(clippy::too_many_arguments)]
 fn run(
     scenario: Option<&Path>,
     preset_name: Option<&str>,
     sets: &[String],
     out: &Path,
     seed: Option<u64>,
-    quiet: bool,
-    no_log: bool,
-    no_figures: bool,
-    compare_torso: bool,
-    realtime: bool,
+    flags: RunFlags,
+    side: &split::UpperSide,
+    key_file: Option<&Path>,
 ) -> Result<std::result::Result<(), Invalid>> {
+    let RunFlags {
+        quiet,
+        no_log,
+        no_figures,
+        compare_torso,
+        realtime,
+    } = flags;
     let (s, dir, name, terrain) = match prepared(scenario, preset_name, sets, seed) {
         Ok(v) => v,
         Err(e) => return Ok(Err(e)),
@@ -580,6 +688,10 @@ fn run(
     rundir::write_atomic(out.join("scenario.toml"), s.to_toml())
         .with_context(|| format!("writing {}/scenario.toml", out.display()))?;
     let mut sim = Simulation::new(&s, terrain);
+    let child = match split::attach(&mut sim, &s, &dir, key_file, side)? {
+        Ok(c) => c,
+        Err(e) => return Ok(Err(e)),
+    };
     sim.set_interrupt(interrupt_flag());
     if realtime {
         sim.set_realtime();
@@ -627,6 +739,7 @@ fn run(
     };
     let wall = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
+    split::wait(child)?;
     let json = serde_json::to_string_pretty(&summary)?;
     rundir::write_atomic(out.join("summary.json"), format!("{json}\n"))
         .with_context(|| format!("writing {}/summary.json", out.display()))?;
@@ -874,18 +987,78 @@ fn main() -> ExitCode {
             no_figures,
             compare_torso,
             realtime,
-        } => run(
-            scenario.as_deref(),
-            preset.as_deref(),
-            &sets,
-            &out,
+            split,
+            key_file,
+        } => {
+            let side = if split {
+                split::UpperSide::Split(child_args(
+                    scenario.as_deref(),
+                    preset.as_deref(),
+                    &sets,
+                    seed,
+                ))
+            } else {
+                split::UpperSide::Local
+            };
+            run(
+                scenario.as_deref(),
+                preset.as_deref(),
+                &sets,
+                &out,
+                seed,
+                RunFlags {
+                    quiet,
+                    no_log,
+                    no_figures,
+                    compare_torso,
+                    realtime,
+                },
+                &side,
+                key_file.as_deref(),
+            )
+        }
+        Command::Lower {
+            listen,
+            scenario,
+            preset,
+            out,
             seed,
             quiet,
             no_log,
+            sets,
             no_figures,
-            compare_torso,
             realtime,
-        ),
+            key_file,
+        } => match skibot_link::parse_addr(&listen) {
+            Ok(addr) => run(
+                scenario.as_deref(),
+                preset.as_deref(),
+                &sets,
+                &out,
+                seed,
+                RunFlags {
+                    quiet,
+                    no_log,
+                    no_figures,
+                    compare_torso: false,
+                    realtime,
+                },
+                &split::UpperSide::Listen(addr),
+                key_file.as_deref(),
+            ),
+            Err(e) => Ok(Err(Invalid(format!("--listen: {e}")))),
+        },
+        Command::Upper {
+            connect,
+            scenario,
+            preset,
+            seed,
+            sets,
+            key_file,
+        } => match prepared(scenario.as_deref(), preset.as_deref(), &sets, seed) {
+            Ok((s, dir, _, _)) => split::upper(&connect, &s, &dir, key_file.as_deref()),
+            Err(e) => Ok(Err(e)),
+        },
         Command::Figures { dir, locked } => (|| {
             let s = match Scenario::read(&dir.join("scenario.toml")) {
                 Ok(s) => s,

@@ -1030,3 +1030,59 @@ fn the_replay_page_is_served_on_loopback() {
     }
     assert!(child.wait().unwrap().success());
 }
+
+#[test]
+fn a_split_run_writes_the_in_process_log_and_reports_its_link() {
+    let d = tmp("split");
+    let (a, b) = (d.join("one"), d.join("two"));
+    // a scenario file with a relative key, and a --set, so the child must get both the same
+    let key = d.join("link.key");
+    std::fs::write(&key, "a shared secret of enough bytes\n").unwrap();
+    let s = d.join("s.toml");
+    std::fs::write(&s, "[link]\nkey_file = \"link.key\"\n").unwrap();
+    let sc = s.to_str().unwrap();
+    let o = short_run(&a, "4", &[sc, "--no-figures", "--seed", "7"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = short_run(&b, "4", &[sc, "--no-figures", "--seed", "7", "--split"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let la = std::fs::read(a.join("log.csv")).unwrap();
+    let lb = std::fs::read(b.join("log.csv")).unwrap();
+    assert!(la.len() > 10_000 && la == lb, "the split run's log differs");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(b.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["udp"]["received"].as_u64().unwrap() > 100);
+    assert_eq!(summary["udp"]["timeouts"].as_u64(), Some(0));
+    assert_eq!(summary["udp"]["forged"].as_u64(), Some(0));
+}
+
+#[test]
+fn the_link_refuses_what_it_cannot_secure() {
+    let d = tmp("link-refuse");
+    let out = d.join("out");
+    let o = skibot(&[
+        "lower",
+        "--listen",
+        "0.0.0.0:0",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("without a key"));
+    let o = skibot(&["upper", "--connect", "somewhere"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--connect"));
+    let short = d.join("short.key");
+    std::fs::write(&short, "tiny").unwrap();
+    let o = skibot(&[
+        "run",
+        "--split",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--key-file",
+        short.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("at least 16"));
+}

@@ -1,0 +1,26 @@
+//! Any bytes as a frame of the link between the levels: decoded (header, authentication,
+//! payload as the lower level's report and the upper level's answer) or refused, never a panic;
+//! a frame that decodes encodes back to the same bytes.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use skibot_link::{decode_header, decode_payload, encode, Key, HEADER_LEN, MAX_FRAME};
+use skibot_sim::upper::{UpperInput, UpperOutput};
+
+fuzz_target!(|data: &[u8]| {
+    let key = Key::new(b"the fuzzer's key, 16+ bytes").unwrap();
+    for k in [None, Some(&key)] {
+        let Ok(h) = decode_header(k, data) else {
+            continue;
+        };
+        let payload = &data[HEADER_LEN..HEADER_LEN + h.len];
+        if let Ok(v) = decode_payload::<UpperInput>(payload) {
+            let mut out = [0u8; MAX_FRAME];
+            let n = encode(k, h.kind, h.seq, &v, &mut out).unwrap();
+            let back = decode_header(k, &out[..n]).unwrap();
+            assert_eq!((back.kind, back.seq), (h.kind, h.seq));
+        }
+        let _ = decode_payload::<UpperOutput>(payload);
+        let _ = decode_payload::<Vec<skibot_nav::Landmark>>(payload);
+    }
+});
