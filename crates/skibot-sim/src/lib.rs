@@ -464,8 +464,20 @@ impl Simulation {
     pub fn run_with_frames<W: Write>(
         &mut self,
         log: Option<&mut W>,
+        progress: impl FnMut(f64),
+        frames: impl FnMut(FrameKind, u64, &skibot_vision::Image) -> std::io::Result<()>,
+    ) -> Result<Summary, SimError> {
+        self.run_observed(log, progress, frames, |_| {})
+    }
+
+    /// [`Simulation::run_with_frames`], handing every tick's record to `observe` as well (a
+    /// live view).
+    pub fn run_observed<W: Write>(
+        &mut self,
+        log: Option<&mut W>,
         mut progress: impl FnMut(f64),
         mut frames: impl FnMut(FrameKind, u64, &skibot_vision::Image) -> std::io::Result<()>,
+        mut observe: impl FnMut(&TickRecord),
     ) -> Result<Summary, SimError> {
         let (keep, chase) = (
             self.scenario.render.keep_every,
@@ -501,6 +513,7 @@ impl Simulation {
                     break Outcome::Diverged;
                 }
             }
+            observe(&self.record);
             if self.tick.is_multiple_of(every) || self.tick == 1 {
                 if let Some(w) = log.as_deref_mut() {
                     self.log_row(w)?;

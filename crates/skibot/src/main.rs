@@ -66,6 +66,14 @@ enum Command {
         /// The UDP link's key (overrides the scenario's `link.key_file`).
         #[arg(long)]
         key_file: Option<PathBuf>,
+        /// Stream the run to a page in the browser (printed address, loopback): the slope, the
+        /// gates and the robot live, the chase camera beside a free view. The run starts when
+        /// the page is opened; add --realtime to watch it at the pace of the wall clock.
+        #[arg(long)]
+        live: bool,
+        /// The live view's port (0: any free port, printed).
+        #[arg(long, default_value_t = 0, requires = "live")]
+        port: u16,
     },
     /// The lower level (plant, sensors, stability control) of a split run: listens on ADDR for
     /// `skibot upper --connect ADDR` with the same scenario, then runs and writes as `run` does.
@@ -374,6 +382,7 @@ enum ModelCommand {
     },
 }
 
+mod live;
 mod rundir;
 mod split;
 mod sweep;
@@ -629,6 +638,8 @@ struct RunFlags {
     no_figures: bool,
     compare_torso: bool,
     realtime: bool,
+    /// The live view's port, when streaming.
+    live: Option<u16>,
 }
 
 /// The arguments that give a child `skibot upper` the same scenario as this run.
@@ -676,6 +687,7 @@ fn run(
         no_figures,
         compare_torso,
         realtime,
+        live,
     } = flags;
     let (s, dir, name, terrain) = match prepared(scenario, preset_name, sets, seed) {
         Ok(v) => v,
@@ -719,24 +731,58 @@ fn run(
     let mut save = |kind: skibot_sim::FrameKind, n: u64, img: &skibot_vision::Image| {
         save_png(&frames_dir, kind, n, img)
     };
+    // the live view: the page first, the run once a viewer is there
+    let mut live = match live {
+        Some(port) => {
+            let msg = with_scene(&s, &sim.plant.model.terrain, live::scene_message);
+            match live::Live::start(port, msg, 1.0 / s.rates.navigation_hz)? {
+                Ok(l) => Some((l, sim.plant.model.terrain.clone())),
+                Err(e) => return Ok(Err(e)),
+            }
+        }
+        None => None,
+    };
+    if let Some((l, _)) = &live {
+        println!(
+            "live view: http://{}/ (the run starts when the page is open)",
+            l.addr
+        );
+        let stop = interrupt_flag();
+        while !l.wait_for_viewer(std::time::Duration::from_millis(200)) {
+            if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                break;
+            }
+        }
+    }
+    let mut observe = |r: &skibot_sim::TickRecord| {
+        if let Some((l, terrain)) = live.as_mut() {
+            let ground = terrain.height(r.plant.x, r.plant.y);
+            l.observe(r, &s, ground);
+        }
+    };
     let summary = if no_log {
-        sim.run_with_frames::<std::fs::File>(
+        sim.run_observed::<std::fs::File>(
             None,
             |t| bar.set_position((t * 1000.0) as u64),
             &mut save,
+            &mut observe,
         )
         .with_context(|| format!("writing frames to {}", frames_dir.display()))?
     } else {
         let f = std::fs::File::create(&log_path)
             .with_context(|| format!("creating {}", log_path.display()))?;
         let mut w = BufWriter::with_capacity(1 << 20, f);
-        sim.run_with_frames(
+        sim.run_observed(
             Some(&mut w),
             |t| bar.set_position((t * 1000.0) as u64),
             &mut save,
+            &mut observe,
         )
         .with_context(|| format!("writing {} or frames", log_path.display()))?
     };
+    if let Some((l, _)) = live.take() {
+        l.finish(&format!("{:?}", summary.outcome).to_lowercase());
+    }
     let wall = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
     split::wait(child)?;
@@ -989,6 +1035,8 @@ fn main() -> ExitCode {
             realtime,
             split,
             key_file,
+            live,
+            port,
         } => {
             let side = if split {
                 split::UpperSide::Split(child_args(
@@ -1012,6 +1060,7 @@ fn main() -> ExitCode {
                     no_figures,
                     compare_torso,
                     realtime,
+                    live: live.then_some(port),
                 },
                 &side,
                 key_file.as_deref(),
@@ -1042,6 +1091,7 @@ fn main() -> ExitCode {
                     no_figures,
                     compare_torso: false,
                     realtime,
+                    live: None,
                 },
                 &split::UpperSide::Listen(addr),
                 key_file.as_deref(),

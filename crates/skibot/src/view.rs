@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use crate::Invalid;
 
 const PAGE: &str = include_str!("../web/view.html");
-const VENDOR: [(&str, &[u8]); 4] = [
+pub(crate) const VENDOR: [(&str, &[u8]); 4] = [
     (
         "/vendor/three.module.min.js",
         include_bytes!("../web/vendor/three.module.min.js"),

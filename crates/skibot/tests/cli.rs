@@ -1086,3 +1086,68 @@ fn the_link_refuses_what_it_cannot_secure() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("at least 16"));
 }
+
+#[test]
+fn a_live_run_streams_the_scene_and_the_robot_to_a_viewer() {
+    use std::io::{BufRead, BufReader, Read, Write};
+    let d = tmp("live");
+    let out = d.join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_skibot"))
+        .args(["run", "--live", "--port", "0", "--quiet", "--no-figures"])
+        .args(["--set", "sim.duration_s=2", "--out", out.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap());
+    let mut first = String::new();
+    lines.read_line(&mut first).unwrap();
+    let addr = first
+        .split("http://")
+        .nth(1)
+        .and_then(|r| r.split('/').next())
+        .unwrap_or_else(|| panic!("no address in {first:?}"))
+        .to_string();
+    // the page
+    let mut tcp = std::net::TcpStream::connect(&addr).unwrap();
+    write!(
+        tcp,
+        "GET / HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut page = String::new();
+    tcp.read_to_string(&mut page).unwrap();
+    assert!(page.starts_with("HTTP/1.1 200") && page.contains("/live"));
+    // the stream: the scene, frames about every 1/30 s, the end
+    let (mut ws, _) = tungstenite::connect(format!("ws://{addr}/live")).unwrap();
+    let mut kinds = Vec::new();
+    let mut last_t = -1.0;
+    while let Ok(m) = ws.read() {
+        let tungstenite::Message::Text(t) = m else {
+            continue;
+        };
+        let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+        let kind = v["type"].as_str().unwrap().to_string();
+        if kind == "frame" {
+            let t = v["t"].as_f64().unwrap();
+            assert!(t > last_t);
+            last_t = t;
+            assert_eq!(v["boxes"].as_array().unwrap().len(), 6);
+        }
+        if kind == "scene" {
+            assert!(v["slope"].as_array().unwrap().len() > 1000);
+            assert_eq!(v["fences"].as_array().unwrap().len(), 12);
+        }
+        let end = kind == "end";
+        kinds.push(kind);
+        if end {
+            break;
+        }
+    }
+    assert_eq!(kinds.first().map(String::as_str), Some("scene"));
+    assert_eq!(kinds.last().map(String::as_str), Some("end"));
+    let frames = kinds.iter().filter(|k| *k == "frame").count();
+    // 2 s at 30 frames a second; a viewer that reads slowly may miss some, this one does not
+    assert!((55..=62).contains(&frames), "{frames} frames");
+    assert!(child.wait().unwrap().success());
+    assert!(out.join("summary.json").exists());
+}
