@@ -1,12 +1,15 @@
 #!/usr/bin/env python3
 """Reads a run's run.mcap back with the `mcap` Python reader (pip install mcap) and prints, as
 JSON, each topic's schema name and message count, whether log times never go back within a
-topic, and the scene's entity ids. Used by the CLI tests; handy to inspect a file.
+topic, the scene's entity ids, and for the cameras' `foxglove.CompressedImage` topics the
+images' format and size (the PNG decoded from its base64 data). Used by the CLI tests; handy to inspect a file.
 
     python3 tools/readback/read_mcap.py runs/default/run.mcap
 """
 
+import base64
 import json
+import struct
 import sys
 
 from mcap.reader import make_reader
@@ -25,9 +28,18 @@ def main(path):
             if message.log_time < last.get(channel.topic, 0):
                 ordered = False
             last[channel.topic] = message.log_time
+            if schema.name == "foxglove.CompressedImage":
+                m = json.loads(message.data)
+                png = base64.b64decode(m["data"])
+                ok = png[:8] == b"\x89PNG\r\n\x1a\n" and m["format"] == "png"
+                w, h = struct.unpack(">II", png[16:24]) if ok else (0, 0)
+                t.setdefault("images", set()).add(f"{m['format']} {w}x{h}" if ok else "not a PNG")
             if channel.topic == "/skibot/scene":
                 for e in json.loads(message.data)["entities"]:
                     entities.add(e["id"])
+    for t in topics.values():
+        if "images" in t:
+            t["images"] = sorted(t["images"])
     print(json.dumps({"topics": topics, "ordered": ordered, "entities": sorted(entities)}))
 
 

@@ -5,6 +5,7 @@
 //! | `/skibot/log` | `skibot.LogRow` | every row of `log.csv`, each column a number (docs/model.md, Log) |
 //! | `/tf` | `foxglove.FrameTransform` | `world` to `robot`: the robot's path position on the snow and heading |
 //! | `/skibot/scene` | `foxglove.SceneUpdate` | at 0 s the slope (a triangle mesh with its bumps) and the gates' fences; then the robot's skis, legs, pelvis and torso in `robot` from the logged state |
+//! | `/skibot/camera`, `/skibot/chase` | `foxglove.CompressedImage` | the frames the run saved (`render.keep_every`, `render.chase_every`), PNG, at their upper step's time |
 //!
 //! Log time is the simulated time. The world frame is the scenario's: x down the fall line,
 //! y to the left, z up.
@@ -111,8 +112,26 @@ fn schema(title: &str, fields: &[&str]) -> Vec<u8> {
         .unwrap_or_default()
 }
 
-/// Writes `log` and `scene` as MCAP into `out`.
-pub fn write<W: Write + Seek>(out: W, log: &Log, scene: &Scene) -> Result<(), McapError> {
+/// A camera frame of the run, PNG-encoded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Which camera: `camera` (the robot's, fig. 18) or `chase` (the environment's, fig. 11);
+    /// written on `/skibot/<name>` as `foxglove.CompressedImage`.
+    pub camera: &'static str,
+    /// Simulated time, s.
+    pub t: f64,
+    /// The PNG file's bytes.
+    pub png: Vec<u8>,
+}
+
+/// Writes `log`, `scene` and the rendered `frames` (in time order per camera) as MCAP into
+/// `out`.
+pub fn write<W: Write + Seek>(
+    out: W,
+    log: &Log,
+    scene: &Scene,
+    frames: &[Frame],
+) -> Result<(), McapError> {
     // no message indexes and no schema and channel records in the summary: the crate writes
     // them in hash order, which would make the same run's file differ from one process to the
     // next (readers find them in the data and scan the chunks instead)
@@ -155,7 +174,23 @@ pub fn write<W: Write + Seek>(out: W, log: &Log, scene: &Scene) -> Result<(), Mc
     let c_row = w.add_channel(s_row, "/skibot/log", "json", &none)?;
     let c_tf = w.add_channel(s_tf, "/tf", "json", &none)?;
     let c_scene = w.add_channel(s_scene, "/skibot/scene", "json", &none)?;
-    let mut seq = [0u32; 3];
+    // the cameras' channels, in a fixed order, only when there are frames
+    let mut c_img = [None, None];
+    for (k, name) in ["camera", "chase"].into_iter().enumerate() {
+        if frames.iter().any(|f| f.camera == name) {
+            let s_img = w.add_schema(
+                "foxglove.CompressedImage",
+                "jsonschema",
+                &schema(
+                    "foxglove.CompressedImage",
+                    &["timestamp", "frame_id", "data", "format"],
+                ),
+            )?;
+            c_img[k] = Some(w.add_channel(s_img, &format!("/skibot/{name}"), "json", &none)?);
+        }
+    }
+    let mut frames_left = frames.iter().peekable();
+    let mut seq = [0u32; 5];
     let mut put = |w: &mut mcap::Writer<W>, ch: u16, k: usize, t: f64, v: &Value| {
         seq[k] += 1;
         let ns = (t.max(0.0) * 1e9).round() as u64;
@@ -185,6 +220,18 @@ pub fn write<W: Write + Seek>(out: W, log: &Log, scene: &Scene) -> Result<(), Mc
                 n.clone(),
                 if v.is_finite() { json!(v) } else { Value::Null },
             );
+        }
+        // the frames taken up to this row
+        while let Some(f) = frames_left.next_if(|f| f.t <= t[i] + 1e-9) {
+            let k = usize::from(f.camera == "chase");
+            if let Some(ch) = c_img[k] {
+                use base64::Engine;
+                let img = json!({
+                    "timestamp": stamp(f.t), "frame_id": f.camera, "format": "png",
+                    "data": base64::engine::general_purpose::STANDARD.encode(&f.png),
+                });
+                put(&mut w, ch, 3 + k, f.t, &img)?;
+            }
         }
         put(&mut w, c_row, 0, t[i], &Value::Object(row))?;
         if t[i] + 1e-9 < next {

@@ -531,12 +531,46 @@ fn write_mcap(out: &Path, s: &Scenario, terrain: &skibot_world::Terrain) -> Resu
     let path = out.join("run.mcap");
     let tmp = out.join(format!(".run.mcap.{}.tmp", std::process::id()));
     let f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let frames = run_frames(&out.join("frames"), s)?;
     with_scene(s, terrain, |scene| {
-        skibot_mcap::write(std::io::BufWriter::new(f), &log, scene)
+        skibot_mcap::write(std::io::BufWriter::new(f), &log, scene, &frames)
     })
     .with_context(|| format!("writing {}", path.display()))?;
     std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
+}
+
+/// The camera and chase frames a run saved (`frames/camera_NNNNN.png`, `chase_...`), with the
+/// time of their upper-level step `N` (the first at 0), in time order.
+fn run_frames(dir: &Path, s: &Scenario) -> Result<Vec<skibot_mcap::Frame>> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(out);
+    };
+    let (control, nav) = (s.rates.control_hz, s.rates.navigation_hz);
+    for e in entries {
+        let e = e.with_context(|| format!("listing {}", dir.display()))?;
+        let name = e.file_name().to_string_lossy().to_string();
+        let Some(stem) = name.strip_suffix(".png") else {
+            continue;
+        };
+        let (camera, n) = match stem.split_once('_') {
+            Some(("camera", n)) => ("camera", n),
+            Some(("chase", n)) => ("chase", n),
+            _ => continue,
+        };
+        let Ok(n) = n.parse::<u64>() else { continue };
+        // upper step N runs at the first tick k with floor(k nav / control) = N - 1
+        let tick = (n.saturating_sub(1) as f64 * control / nav).ceil();
+        let png = std::fs::read(e.path()).with_context(|| format!("reading {name}"))?;
+        out.push(skibot_mcap::Frame {
+            camera,
+            t: tick / control,
+            png,
+        });
+    }
+    out.sort_by(|a, b| a.t.total_cmp(&b.t).then(a.camera.cmp(b.camera)));
+    Ok(out)
 }
 
 /// Draws a run directory's figures and index.html.

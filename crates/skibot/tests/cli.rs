@@ -1151,3 +1151,56 @@ fn a_live_run_streams_the_scene_and_the_robot_to_a_viewer() {
     assert!(child.wait().unwrap().success());
     assert!(out.join("summary.json").exists());
 }
+
+/// A run that saves camera and chase frames puts them into run.mcap as
+/// `foxglove.CompressedImage`, one message per saved frame.
+#[test]
+fn rendered_frames_go_into_the_mcap_file() {
+    let d = tmp("mcap-frames");
+    let out = d.join("run");
+    let o = short_run(
+        &out,
+        "2.0",
+        &[
+            "--no-figures",
+            "--set",
+            "perception.source=\"vision\"",
+            "--set",
+            "render.keep_every=5",
+            "--set",
+            "render.chase_every=10",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let count = |prefix: &str| {
+        std::fs::read_dir(out.join("frames"))
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .starts_with(prefix)
+            })
+            .count() as u64
+    };
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tools/readback/read_mcap.py"
+    );
+    let r = Command::new("python3")
+        .arg(script)
+        .arg(out.join("run.mcap"))
+        .output()
+        .expect("python3 runs");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    for (topic, prefix) in [("/skibot/camera", "camera_"), ("/skibot/chase", "chase_")] {
+        let t = &v["topics"][topic];
+        assert_eq!(t["schema"], "foxglove.CompressedImage", "{v}");
+        assert!(count(prefix) >= 5);
+        assert_eq!(t["count"].as_u64(), Some(count(prefix)), "{topic}");
+        assert_eq!(t["images"], serde_json::json!(["png 320x200"]));
+    }
+    assert_eq!(v["ordered"], true);
+}
