@@ -552,6 +552,12 @@ impl Simulation {
             w.flush()?;
         }
         progress(self.plant.state.t);
+        Ok(self.summary(outcome))
+    }
+
+    /// Ends the run with `outcome` (the upper level told so) and summarises it: what
+    /// [`Simulation::run`] returns, for a run stepped from outside.
+    pub fn summary(&mut self, outcome: Outcome) -> Summary {
         self.upper.finish();
         let mut summary = self.tracker.summary(
             outcome,
@@ -564,6 +570,41 @@ impl Simulation {
         summary.link = self.link.counts;
         summary.realtime = self.pacer.as_ref().map(|p| p.report());
         summary.udp = self.upper.link();
-        Ok(summary)
+        summary
+    }
+
+    /// Sends `command` down the link now, as the upper level's answer to the step just made
+    /// (for an upper level stepped from outside, e.g. Python): it reaches the lower level at the
+    /// next tick, through the link's faults. Nothing is sent while the scenario says the upper
+    /// level is silent.
+    pub fn send_command(&mut self, command: LowerCommand) {
+        let t = self.tick.saturating_sub(1) as f64 * self.dt;
+        if faults::within(&self.scenario.faults.upper_silent, t) {
+            return;
+        }
+        let command = LowerCommand {
+            t,
+            seq: self.seq,
+            ..command
+        };
+        let period = (self.scenario.rates.control_hz / self.scenario.rates.navigation_hz)
+            .round()
+            .max(1.0) as u64;
+        self.link.send(command, self.tick, self.dt, period);
+    }
+
+    /// Whether the next tick makes an upper-level step.
+    pub fn upper_step_next(&self) -> bool {
+        self.upper_level_due()
+    }
+
+    /// The last tick's record.
+    pub fn record(&self) -> &TickRecord {
+        &self.record
+    }
+
+    /// Gates passed on the required side so far.
+    pub fn gates_passed(&self) -> usize {
+        self.tracker.gates_passed()
     }
 }

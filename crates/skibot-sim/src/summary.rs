@@ -234,6 +234,10 @@ impl Tracker {
         self.prev_x = x;
     }
 
+    pub(crate) fn gates_passed(&self) -> usize {
+        self.gates.iter().filter(|g| g.passed).count()
+    }
+
     pub(crate) fn all_gates_passed(&self) -> bool {
         self.gates.iter().all(|g| g.passed)
     }

@@ -117,3 +117,47 @@ impl UpperLevel for LocalUpper {
         self.navigator.landmarks()
     }
 }
+
+/// Where an [`ExternalUpper`] leaves each step's input for its caller.
+pub type Inbox = std::sync::Arc<std::sync::Mutex<Option<UpperInput>>>;
+
+/// An upper level stepped from outside (Python, a learning agent): each step's input is left
+/// in the [`Inbox`] and no answer is given; the caller answers with
+/// `Simulation::send_command`, which the lower level gets at the next tick.
+#[derive(Debug)]
+pub struct ExternalUpper {
+    inbox: Inbox,
+    heading: f64,
+}
+
+impl ExternalUpper {
+    /// An external upper level and its inbox; `heading` is what the camera's bearings are
+    /// measured from (the course's start heading, rad).
+    pub fn new(heading: f64) -> (Self, Inbox) {
+        let inbox = Inbox::default();
+        (
+            Self {
+                inbox: inbox.clone(),
+                heading,
+            },
+            inbox,
+        )
+    }
+}
+
+impl UpperLevel for ExternalUpper {
+    fn step(&mut self, input: &UpperInput) -> Option<UpperOutput> {
+        if let Ok(mut b) = self.inbox.lock() {
+            *b = Some(*input);
+        }
+        None
+    }
+
+    fn heading(&self) -> f64 {
+        self.heading
+    }
+
+    fn landmarks(&self) -> &[Landmark] {
+        &[]
+    }
+}

@@ -1,0 +1,61 @@
+"""skibot from Python: the skiing robot of the Robotica 2009 paper, simulated in Rust.
+
+    import skibot
+    summary = skibot.run(preset="paper", seed=3)            # a whole run, its summary
+    sim = skibot.Sim(overrides={"terrain.slope_deg": 8.0})  # the upper level stepped from here
+    obs = sim.reset(seed=1)
+    while obs is not None:
+        obs = sim.step(curvature=0.0, stance_height=0.30)
+    print(sim.outcome, sim.summary()["time_s"])
+
+`obs` is what the paper's upper level gets at each of its steps (30 Hz): the lower level's
+report (`obs["lower"]`: inclination, stability index, speed, margins...), the GPS speed and
+perception (`obs["perception"]`: the gates seen, the tracked target). `Sim.truth()` gives the
+plant's true state for analysis. Scenario errors are ValueError naming the field.
+
+Gymnasium environments (`pip install skibot[gym]`): `skibot/Slalom-v0` (see skibot.envs).
+"""
+
+from ._skibot import Sim as _Sim, run as _run, presets  # noqa: F401
+
+__all__ = ["Sim", "run", "presets", "toml_value"]
+
+
+def toml_value(v):
+    """A Python value as a TOML value (what `--set KEY=VALUE` takes)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        if v != v or v in (float("inf"), float("-inf")):
+            return {float("inf"): "inf", float("-inf"): "-inf"}.get(v, "nan")
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(f"cannot write {type(v).__name__} as a TOML value")
+
+
+def _overrides(overrides):
+    return [(k, toml_value(v)) for k, v in (overrides or {}).items()]
+
+
+class Sim(_Sim):
+    """One scenario (a file, a preset or the default, with `overrides` as {dotted key: value}),
+    run after run. See the module's doc."""
+
+    def __new__(cls, scenario=None, preset=None, overrides=None, builtin=False):
+        return super().__new__(cls, scenario, preset, _overrides(overrides), builtin)
+
+
+def run(scenario=None, preset=None, overrides=None, seed=None):
+    """Runs a scenario to the end with its own upper level; returns the summary (a dict)."""
+    return _run(scenario, preset, _overrides(overrides), seed)
+
+
+try:  # the environments register themselves when Gymnasium is there
+    from . import envs  # noqa: F401
+except ImportError:  # pragma: no cover
+    pass

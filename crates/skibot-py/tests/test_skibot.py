@@ -1,0 +1,113 @@
+"""Tests of the Python package (run by tools/test after the wheel is installed):
+
+    python3 crates/skibot-py/tests/test_skibot.py
+"""
+import math
+import warnings
+
+import numpy as np
+
+import skibot
+
+
+def test_a_run_from_python_is_the_run_of_its_seed():
+    a = skibot.run(seed=11)
+    b = skibot.run(preset="paper", seed=11)
+    assert a == b, "the same scenario and seed give the same summary"
+    assert a["outcome"] == "finished" and a["gates_passed"] == a["gates_total"] == 4
+    c = skibot.run(seed=12)
+    assert c["time_s"] != a["time_s"]
+
+
+def test_a_builtin_sim_runs_as_run_does():
+    s = skibot.Sim(builtin=True)
+    assert s.reset(seed=11) is None
+    assert s.run() == skibot.run(seed=11)
+
+
+def test_the_upper_level_stepped_from_python_drives_the_robot():
+    sim = skibot.Sim()
+    obs = sim.reset(seed=3)
+    assert set(obs) == {"t", "seq", "lower", "gps_speed", "perception"}
+    assert obs["t"] == 0.0 and obs["seq"] == 1
+    steps, ys = 0, []
+    while obs is not None and steps < 150:
+        obs = sim.step(0.08, 0.30)  # a steady left turn
+        steps += 1
+        ys.append(sim.truth()["y"])
+        if obs is not None:
+            # 30 Hz upper steps on a 1 kHz clock
+            assert abs(obs["t"] - steps / 30.0) < 1.5e-3, (obs["t"], steps)
+    assert ys[-1] > ys[0] + 1.0, "a left turn moves the robot to +y"
+    lower = sim.step(0.0, 0.30)["lower"]
+    assert 0.0 < lower["speed"] < 10.0 and -1.0 <= lower["stability_index"] <= 1.0
+
+
+def test_a_straight_run_misses_the_gates_and_ends():
+    sim = skibot.Sim()
+    obs = sim.reset(seed=3)
+    while obs is not None:
+        obs = sim.step(0.0, 0.30)
+    assert sim.outcome in ("missed_gate", "off_course", "timeout"), sim.outcome
+    s = sim.summary()
+    assert s["outcome"] == sim.outcome and s["gates_passed"] < 4
+
+
+def test_bad_input_is_a_value_error_that_names_the_field():
+    for overrides, field in [
+        ({"terrain.slope_degg": 8}, "slope_degg"),
+        ({"terrain.slope_deg": float("nan")}, "terrain.slope_deg"),
+        ({"control.kp_inclination": -1.0}, "control.kp_inclination"),
+    ]:
+        try:
+            skibot.Sim(overrides=overrides)
+        except ValueError as e:
+            assert field in str(e), (field, str(e))
+        else:
+            raise AssertionError(f"{overrides} accepted")
+    try:
+        skibot.Sim(preset="nonesuch")
+    except ValueError as e:
+        assert "nonesuch" in str(e)
+    sim = skibot.Sim()
+    sim.reset(seed=1)
+    try:
+        sim.step(math.nan, 0.3)
+    except ValueError as e:
+        assert "curvature" in str(e)
+    else:
+        raise AssertionError("NaN accepted")
+
+
+def test_the_slalom_environment_passes_gymnasiums_checker():
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("skibot/Slalom-v0", render_mode="rgb_array")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    obs, info = env.reset(seed=2)
+    assert obs.shape == (12,) and obs.dtype == np.float32
+    img = env.render()
+    assert img.shape == (200, 320, 3) and img.dtype == np.uint8 and img.std() > 1.0
+    # a simple steering policy: toward the tracked gate's bearing
+    total, done = 0.0, False
+    while not done:
+        a = np.array([np.clip(obs[8] * 4.0, -1, 1), 0.0], dtype=np.float32)
+        obs, r, term, trunc, info = env.step(a)
+        total += r
+        done = term or trunc
+    assert total > 10.0, total
+    # the same seed, the same episode
+    o1, _ = env.reset(seed=9)
+    o2, _ = env.reset(seed=9)
+    assert np.array_equal(o1, o2)
+
+
+if __name__ == "__main__":
+    tests = [(n, f) for n, f in sorted(globals().items()) if n.startswith("test_")]
+    for name, f in tests:
+        f()
+        print("ok", name)
+    print(f"{len(tests)} passed")
