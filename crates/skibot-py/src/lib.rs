@@ -193,6 +193,66 @@ impl Sim {
         self.advance(py)
     }
 
+    /// The lower level's task from outside: drives the three motors (knees, torso) at
+    /// `velocity` (rad/s at the motor, within +-`max_motor_speed`) for `ticks` control ticks
+    /// (1 ms each by default) in place of the low-level controller, the upper level (builtin)
+    /// still commanding; returns the last tick's sensor frame and the command in force, or None
+    /// when the run has ended (see `outcome`).
+    #[pyo3(signature = (velocity, ticks=1))]
+    fn step_lower<'py>(
+        &mut self,
+        py: Python<'py>,
+        velocity: [f64; 3],
+        ticks: usize,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        if !self.builtin {
+            return Err(PyRuntimeError::new_err(
+                "step_lower drives the lower level under the builtin upper level: Sim(builtin=True)",
+            ));
+        }
+        if velocity.iter().any(|v| !v.is_finite()) {
+            return Err(invalid(format!(
+                "step_lower: velocity = {velocity:?}: must be finite"
+            )));
+        }
+        if self.outcome.is_some() {
+            return Err(PyRuntimeError::new_err("the run has ended: call reset()"));
+        }
+        let limit = self.max_motor_speed();
+        let sim = self.sim()?;
+        sim.set_motor_override(Some(skibot_msgs::MotorCommand {
+            velocity: velocity.map(|v| v.clamp(-limit, limit)),
+            enable: true,
+        }));
+        let mut outcome = None;
+        for _ in 0..ticks.max(1) {
+            if sim.step().is_err() {
+                outcome = Some(Outcome::Diverged);
+                break;
+            }
+            if let Some(o) = sim.outcome() {
+                outcome = Some(o);
+                break;
+            }
+        }
+        let r = *sim.record();
+        self.outcome = outcome;
+        if outcome.is_some() {
+            return Ok(py.None().into_bound(py));
+        }
+        let d = PyDict::new(py);
+        d.set_item("sensor", pythonize(py, &r.sensor)?)?;
+        d.set_item("command", pythonize(py, &r.command)?)?;
+        d.set_item("t", r.t)?;
+        Ok(d.into_any())
+    }
+
+    /// The motors' no-load speed, rad/s at the motor: the bound on `step_lower`'s velocities.
+    #[getter]
+    fn max_motor_speed(&self) -> f64 {
+        self.base.motor.no_load_speed()
+    }
+
     /// Runs to the end (the builtin upper level, or the last command held) and returns the
     /// summary as a dict.
     fn run<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
@@ -276,6 +336,7 @@ impl Sim {
             0.0
         };
         d.set_item("cop_ratio", ratio)?;
+        d.set_item("curvature", tr.curvature)?;
         d.set_item("normal", tr.normal.to_vec())?;
         d.set_item("distance", r.distance)?;
         Ok(d)

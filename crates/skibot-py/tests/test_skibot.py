@@ -105,6 +105,37 @@ def test_the_slalom_environment_passes_gymnasiums_checker():
     assert np.array_equal(o1, o2)
 
 
+def test_the_balance_environment_passes_the_checker_and_can_fall():
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("skibot/Balance-v0")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    obs, _ = env.reset(seed=4)
+    assert obs.shape == (9,)
+    # the knees driven apart at full speed lift a ski and tip the robot over
+    outcome, steps = None, 0
+    while outcome is None and steps < 500:
+        obs, r, term, trunc, info = env.step(np.array([1.0, -1.0, 0.0], dtype=np.float32))
+        outcome, steps = info["outcome"], steps + 1
+    assert outcome == "fell", outcome
+    assert r < -50.0
+
+
+def test_the_lower_level_stepped_from_python_holds_the_robot():
+    sim = skibot.Sim(preset="carving", builtin=True)
+    sim.reset(seed=1)
+    f = sim.step_lower([0.0, 0.0, 0.0], 1)
+    assert set(f) == {"sensor", "command", "t"} and len(f["sensor"]["encoders"]) == 3
+    for _ in range(100):  # a second with the motors held still
+        f = sim.step_lower([0.0, 0.0, 0.0], 10)
+    assert f is not None and sim.outcome is None
+    assert abs(sim.t - 1.0) < 0.02
+    assert sim.truth()["cop_ratio"] < 1.0
+
+
 if __name__ == "__main__":
     tests = [(n, f) for n, f in sorted(globals().items()) if n.startswith("test_")]
     for name, f in tests:

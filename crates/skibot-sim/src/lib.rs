@@ -117,6 +117,8 @@ pub struct Simulation {
     held_ticks: u64,
     /// When set, the run is held to the wall clock.
     pacer: Option<realtime::Pacer>,
+    /// Motor commands from outside, in place of the low-level controller's.
+    motor_override: Option<MotorCommand>,
 }
 
 impl Simulation {
@@ -195,6 +197,7 @@ impl Simulation {
             stuck: None,
             held_ticks: 0,
             pacer: None,
+            motor_override: None,
             plant,
         }
     }
@@ -337,6 +340,8 @@ impl Simulation {
         self.command = command;
         self.held_ticks += u64::from(held);
         let (motor, mut lower, detail) = self.controller.step(&sensor, &self.command);
+        // a lower level from outside (a learning agent) drives the motors instead
+        let motor = self.motor_override.unwrap_or(motor);
         if held {
             lower.mode |= skibot_msgs::mode::WATCHDOG;
         }
@@ -591,6 +596,13 @@ impl Simulation {
             .round()
             .max(1.0) as u64;
         self.link.send(command, self.tick, self.dt, period);
+    }
+
+    /// Drives the motors with `motor` from now on in place of the low-level controller's
+    /// commands (the controller still runs and reports; `None` gives the motors back to it):
+    /// the lower level's task stepped from outside.
+    pub fn set_motor_override(&mut self, motor: Option<MotorCommand>) {
+        self.motor_override = motor;
     }
 
     /// Whether the next tick makes an upper-level step.

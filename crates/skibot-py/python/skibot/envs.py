@@ -1,5 +1,7 @@
 """Gymnasium environments over skibot.
 
+`skibot/Balance-v0` (below): the lower level's task.
+
 `skibot/Slalom-v0`: the upper level's task (paper section 4). Each step is one upper-level step
 (1/30 s of simulated time by default): the action is the desired path curvature and stance
 height sent to the lower level, the observation what the upper level gets (the lower level's
@@ -100,4 +102,57 @@ class SlalomEnv(gym.Env):
         return None
 
 
+class BalanceEnv(gym.Env):
+    """`skibot/Balance-v0`: the lower level's task (paper figs. 5-6). The scenario's own upper
+    level commands (the `carving` preset by default: the radius programme's alternating turns at
+    the ski's smallest radius); the agent drives the three motors in place of the low-level
+    controller, for `ticks` control ticks per step (10: 100 Hz). Observation (from the sensors
+    and the command only): the three encoders (rad), gyro rate (rad/s), inclination unit (rad),
+    the two leg forces over the robot's weight, GPS speed (m/s) and the commanded curvature (1/m).
+    Action in [-1, 1]^3: motor velocities over the motors' no-load speed. Reward per step:
+    `1 - (true CoP / b_sr)^2` (the true stability index, eq. 16) less 5 times the error of the
+    true path curvature against the command; -100 for a fall. Terminated on a fall or the run's
+    end; truncated at the duration."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, scenario=None, preset="carving", overrides=None, ticks=10):
+        if scenario is not None:
+            preset = None
+        self.sim = Sim(scenario=scenario, preset=preset, overrides=overrides, builtin=True)
+        self.ticks = int(ticks)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(9,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self._weight = 19.0 * 9.81
+
+    def _obs(self, f):
+        s, c = f["sensor"], f["command"]
+        v = list(s["encoders"]) + [s["gyro_rate"], s["inclination"]]
+        v += [x / self._weight for x in s["force"]] + [s["gps_speed"], c["curvature"]]
+        return np.clip(np.nan_to_num(np.array(v, dtype=np.float32)), -OBS_BOUND, OBS_BOUND)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        if seed is None:
+            seed = int(self.np_random.integers(0, 2**31 - 1))
+        self.sim.reset(seed=seed)
+        f = self.sim.step_lower([0.0, 0.0, 0.0], 1)
+        return self._obs(f), {"t": self.sim.t}
+
+    def step(self, action):
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * self.sim.max_motor_speed
+        f = self.sim.step_lower([float(x) for x in a], self.ticks)
+        tr = self.sim.truth()
+        outcome = self.sim.outcome
+        cmd = f["command"]["curvature"] if f is not None else 0.0
+        reward = 1.0 - min(1.0, tr["cop_ratio"]) ** 2 - 5.0 * abs(tr["curvature"] - cmd)
+        if outcome == "fell":
+            reward -= 100.0
+        terminated = outcome is not None and outcome != "timeout"
+        truncated = outcome == "timeout"
+        obs = self._obs(f) if f is not None else np.zeros(9, dtype=np.float32)
+        return obs, float(reward), bool(terminated), bool(truncated), {"t": self.sim.t, "outcome": outcome}
+
+
 gym.register(id="skibot/Slalom-v0", entry_point="skibot.envs:SlalomEnv", max_episode_steps=1800)
+gym.register(id="skibot/Balance-v0", entry_point="skibot.envs:BalanceEnv", max_episode_steps=3000)
