@@ -21,6 +21,18 @@ use skibot_msgs::LowerCommand;
 use skibot_sim::upper::{ExternalUpper, Inbox};
 use skibot_sim::{Outcome, Scenario, Simulation};
 
+mod slalom;
+
+/// The robot camera's view now as a (height, width, 3) uint8 array, when the scenario renders.
+fn camera_array<'py>(py: Python<'py>, sim: &mut Simulation) -> PyResult<Option<Bound<'py, PyAny>>> {
+    let Some(img) = sim.render_camera() else {
+        return Ok(None);
+    };
+    let (w, h) = (img.width, img.height);
+    let a = PyArray1::from_slice(py, img.bytes()).reshape([h, w, 3])?;
+    Ok(Some(a.into_any()))
+}
+
 fn invalid(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
@@ -345,12 +357,7 @@ impl Sim {
     /// The robot camera's view now as a (height, width, 3) uint8 array, or None when the
     /// scenario renders nothing (`perception.source = "vision"` or `render.*` renders).
     fn camera<'py>(&mut self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
-        let Some(img) = self.sim()?.render_camera() else {
-            return Ok(None);
-        };
-        let (w, h) = (img.width, img.height);
-        let a = PyArray1::from_slice(py, img.bytes()).reshape([h, w, 3])?;
-        Ok(Some(a.into_any()))
+        camera_array(py, self.sim()?)
     }
 
     /// The scenario as TOML (resolved when a run is built).
@@ -385,6 +392,10 @@ fn presets() -> Vec<&'static str> {
 #[pymodule]
 fn _skibot(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Sim>()?;
+    m.add_class::<slalom::SlalomBatch>()?;
+    m.add("SLALOM_MAX_CURVATURE", slalom::MAX_CURVATURE)?;
+    m.add("SLALOM_STANCE", slalom::STANCE)?;
+    m.add("OBS_BOUND", slalom::OBS_BOUND)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     Ok(())

@@ -105,6 +105,31 @@ def test_the_slalom_environment_passes_gymnasiums_checker():
     assert np.array_equal(o1, o2)
 
 
+def test_the_vectorised_slalom_steps_runs_as_the_single_environment_does():
+    import gymnasium as gym
+
+    n = 4
+    venv = gym.make_vec("skibot/Slalom-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    obs, _ = venv.reset(seed=20)
+    assert obs.shape == (n, 12)
+    singles = [gym.make("skibot/Slalom-v0") for _ in range(n)]
+    for k, e in enumerate(singles):
+        o, _ = e.reset(seed=20 + k)
+        assert np.array_equal(o, obs[k]), k
+    rng = np.random.default_rng(0)
+    ended = np.zeros(n, dtype=bool)
+    for _ in range(60):
+        a = rng.uniform(-0.3, 0.3, size=(n, 2))
+        o, r, term, trunc, _ = venv.step(a)
+        for k, e in enumerate(singles):
+            if ended[k]:
+                continue
+            so, sr, st, su, _ = e.step(a[k])
+            assert np.array_equal(so, o[k]) and sr == r[k] and st == term[k], k
+            ended[k] = st or su
+    venv.close()
+
+
 def test_the_balance_environment_passes_the_checker_and_can_fall():
     import gymnasium as gym
     from gymnasium.utils.env_checker import check_env

@@ -13,7 +13,7 @@ report and perception, never the plant's truth):
 | 2-3 | speed, m/s, and the path curvature the lower level reports, 1/m |
 | 4-5 | stability index (eq. 16) and model ZMP deviation over `b_sr` |
 | 6-7 | the inclination margins, rad |
-| 8-10 | the tracked gate: bearing (rad), distance over perception's range, confidence |
+| 8-10 | the tracked gate: bearing (rad), distance over perception's range (`perception.range_m`), confidence |
 | 11 | gates seen in the frame, over 4 |
 
 Action in [-1, 1]^2: curvature `a0 * max_curvature` (0.15 1/m), stance height `0.30 + 0.04 a1` m.
@@ -21,23 +21,31 @@ Reward: metres gained down the fall line, +10 for each gate passed, -2 per step 
 of the true centre of pressure beyond 0.5 `b_sr` (the paper's half of the support), -50 for a
 fall. Terminated on a fall, leaving the slope, a gate left behind unpassed, or the finish;
 truncated at the scenario's duration. The reward reads the plant's truth (a training signal);
-the observation does not.
+the observation does not. Observation, action and reward are defined once, in Rust
+(`crates/skibot-py/src/slalom.rs`), for the single environment (a batch of one) and the
+vectorised one (`gym.make_vec("skibot/Slalom-v0", num_envs=N,
+vectorization_mode="vector_entry_point")`: N runs stepped in one call, in parallel).
 """
 
-import math
+import numpy as np
 
 import gymnasium as gym
-import numpy as np
 from gymnasium import spaces
 
-from . import Sim
+from . import Sim, _overrides
+from ._skibot import OBS_BOUND, SLALOM_MAX_CURVATURE as MAX_CURVATURE, SLALOM_STANCE as STANCE
+from ._skibot import SlalomBatch
 
-MAX_CURVATURE = 0.15
-OBS_BOUND = 1e3
-STANCE = (0.30, 0.04)
+OBS = 12
+
+
+def _obs_space(shape):
+    return spaces.Box(-OBS_BOUND, OBS_BOUND, shape=shape, dtype=np.float32)
 
 
 class SlalomEnv(gym.Env):
+    """`skibot/Slalom-v0` (see the module's doc): a batch of one run, stepped in Rust."""
+
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, scenario=None, preset=None, overrides=None, render_mode=None):
@@ -45,61 +53,56 @@ class SlalomEnv(gym.Env):
         if render_mode == "rgb_array":
             # the renderer on, without keeping frames (the camera is rendered on demand)
             overrides.setdefault("render.keep_every", 1_000_000)
-        self.sim = Sim(scenario=scenario, preset=preset, overrides=overrides)
+        self.batch = SlalomBatch(1, scenario, preset, _overrides(overrides))
         self.render_mode = render_mode
-        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(12,), dtype=np.float32)
+        self.observation_space = _obs_space((OBS,))
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self._range = 15.0
-        self._x = 0.0
-        self._passed = 0
-
-    def _obs(self, o):
-        lo = o["lower"]
-        p = o["perception"]
-        tg = p["target"]
-        b = lo["b_sr"] if lo["b_sr"] > 0 else 1.0
-        v = [
-            lo["theta"], lo["psi"], lo["speed"], lo["curvature"], lo["stability_index"],
-            lo["zmp_deviation"] / b, lo["margin"][0], lo["margin"][1], tg["bearing"],
-            tg["distance"] / self._range, tg["confidence"], p["count"] / 4.0,
-        ]
-        return np.clip(np.nan_to_num(np.array(v, dtype=np.float32)), -OBS_BOUND, OBS_BOUND)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         if seed is None:
             seed = int(self.np_random.integers(0, 2**31 - 1))
-        o = self.sim.reset(seed=seed)
-        self._gates = self.sim.gates()
-        tr = self.sim.truth()
-        self._x, self._passed = tr["x"], 0
-        return self._obs(o), {"t": self.sim.t}
+        return self.batch.reset([seed])[0], {}
 
     def step(self, action):
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        o = self.sim.step(float(a[0] * MAX_CURVATURE), float(STANCE[0] + STANCE[1] * a[1]))
-        tr = self.sim.truth()
-        reward = tr["x"] - self._x
-        self._x = tr["x"]
-        passed = self.sim.gates_passed
-        reward += 10.0 * (passed - self._passed)
-        self._passed = passed
-        reward -= 20.0 * max(0.0, tr["cop_ratio"] - 0.5)
-        outcome = self.sim.outcome
-        behind = sum(1 for g in self._gates if g[0] < tr["x"] - 1.0)
-        missed = behind > passed
-        terminated = missed or outcome in ("finished", "fell", "missed_gate", "off_course", "diverged")
-        truncated = outcome == "timeout"
-        if outcome == "fell":
-            reward -= 50.0
-        info = {"t": self.sim.t, "gates_passed": passed, "outcome": outcome, "missed_gate": missed}
-        obs = self._obs(o) if o is not None else np.zeros(12, dtype=np.float32)
-        return obs, float(reward), bool(terminated), bool(truncated), info
+        a = np.asarray(action, dtype=np.float64).reshape(1, 2)
+        obs, rew, term, trunc, passed = self.batch.step(a)
+        outcome = self.batch.outcomes()[0]
+        info = {"gates_passed": int(passed[0]), "outcome": outcome}
+        return obs[0], float(rew[0]), bool(term[0]), bool(trunc[0]), info
 
     def render(self):
         if self.render_mode == "rgb_array":
-            return self.sim.camera()
+            return self.batch.camera(0)
         return None
+
+
+class SlalomVecEnv(gym.vector.VectorEnv):
+    """`n` runs of `skibot/Slalom-v0` stepped together in Rust (in parallel over the cores),
+    no Python loop per run; a run that ends is reset at the next step (next-step autoreset),
+    with the next seed."""
+
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs, scenario=None, preset=None, overrides=None, max_episode_steps=None):
+        # episodes end with the scenario's duration (`sim.duration_s`), as the single one's
+        del max_episode_steps
+        self.batch = SlalomBatch(num_envs, scenario, preset, _overrides(overrides))
+        self.num_envs = num_envs
+        self.single_observation_space = _obs_space((OBS,))
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.observation_space = _obs_space((num_envs, OBS))
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(num_envs, 2), dtype=np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        if seed is None:
+            seed = int(np.random.default_rng().integers(0, 2**31 - 1))
+        seeds = [seed + k for k in range(self.num_envs)] if isinstance(seed, int) else list(seed)
+        return self.batch.reset(seeds), {}
+
+    def step(self, actions):
+        obs, rew, term, trunc, passed = self.batch.step(np.asarray(actions, dtype=np.float64))
+        return obs, rew, term, trunc, {"gates_passed": passed}
 
 
 class BalanceEnv(gym.Env):
@@ -154,5 +157,11 @@ class BalanceEnv(gym.Env):
         return obs, float(reward), bool(terminated), bool(truncated), {"t": self.sim.t, "outcome": outcome}
 
 
-gym.register(id="skibot/Slalom-v0", entry_point="skibot.envs:SlalomEnv", max_episode_steps=1800)
+gym.register(
+    id="skibot/Slalom-v0",
+    entry_point="skibot.envs:SlalomEnv",
+    vector_entry_point="skibot.envs:SlalomVecEnv",
+    max_episode_steps=1800,
+)
 gym.register(id="skibot/Balance-v0", entry_point="skibot.envs:BalanceEnv", max_episode_steps=3000)
+
