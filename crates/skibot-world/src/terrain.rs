@@ -1,6 +1,7 @@
 //! The ski slope's surface: a smooth base (a plane of the given inclination, or an imported
 //! elevation grid) plus seeded irregularities (docs/model.md, Ski and snow: `H = base + bumps`).
 
+use rayon::prelude::*;
 use std::path::Path;
 
 use noise::{NoiseFn, Perlin};
@@ -277,25 +278,26 @@ fn bump_grid(p: &TerrainParams, extent: [f64; 4], seed: u64) -> HeightGrid {
         let k = (step / cell).round().max(1.0) as usize;
         let step = k as f64 * cell;
         let (oc, or) = (ncols / k + 2, nrows / k + 2);
+        // rows in parallel: every value is computed as it would be in order
         let mut coarse = vec![0.0f64; oc * or];
-        for r in 0..or {
+        coarse.par_chunks_mut(oc).enumerate().for_each(|(r, row)| {
             let y = y0 + r as f64 * step;
-            for c in 0..oc {
+            for (c, v) in row.iter_mut().enumerate() {
                 let x = x0 + c as f64 * step;
                 // offset so lattice points (where Perlin is zero) do not align across octaves
-                coarse[r * oc + c] = lam * n.get([x / lam + 0.37, y / lam + 0.61]);
+                *v = lam * n.get([x / lam + 0.37, y / lam + 0.61]);
             }
-        }
-        for r in 0..nrows {
+        });
+        z.par_chunks_mut(ncols).enumerate().for_each(|(r, row)| {
             let (rr, ty) = (r / k, (r % k) as f64 / k as f64);
-            for c in 0..ncols {
+            for (c, v) in row.iter_mut().enumerate() {
                 let (cc, tx) = (c / k, (c % k) as f64 / k as f64);
                 let i = rr * oc + cc;
                 let a = coarse[i] + (coarse[i + 1] - coarse[i]) * tx;
                 let b = coarse[i + oc] + (coarse[i + oc + 1] - coarse[i + oc]) * tx;
-                z[r * ncols + c] += (a + (b - a) * ty) as f32;
+                *v += (a + (b - a) * ty) as f32;
             }
-        }
+        });
     }
     let sum2: f64 = z.iter().map(|v| (*v as f64) * (*v as f64)).sum();
     let rms = (sum2 / z.len() as f64).sqrt();
