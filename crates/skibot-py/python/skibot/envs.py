@@ -39,6 +39,14 @@ from ._skibot import SlalomBatch
 OBS = 12
 
 
+def _env_overrides(overrides):
+    """The scenario's overrides for an environment: the quickest line (the summary's yardstick,
+    about 17 ms at each reset) is not computed unless asked for."""
+    o = dict(overrides or {})
+    o.setdefault("optimal.enabled", False)
+    return o
+
+
 def _obs_space(shape):
     return spaces.Box(-OBS_BOUND, OBS_BOUND, shape=shape, dtype=np.float32)
 
@@ -49,7 +57,7 @@ class SlalomEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, scenario=None, preset=None, overrides=None, render_mode=None):
-        overrides = dict(overrides or {})
+        overrides = _env_overrides(overrides)
         if render_mode == "rgb_array":
             # the renderer on, without keeping frames (the camera is rendered on demand)
             overrides.setdefault("render.keep_every", 1_000_000)
@@ -87,7 +95,7 @@ class SlalomVecEnv(gym.vector.VectorEnv):
     def __init__(self, num_envs, scenario=None, preset=None, overrides=None, max_episode_steps=None):
         # episodes end with the scenario's duration (`sim.duration_s`), as the single one's
         del max_episode_steps
-        self.batch = SlalomBatch(num_envs, scenario, preset, _overrides(overrides))
+        self.batch = SlalomBatch(num_envs, scenario, preset, _overrides(_env_overrides(overrides)))
         self.num_envs = num_envs
         self.single_observation_space = _obs_space((OBS,))
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
