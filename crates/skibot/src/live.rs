@@ -95,21 +95,10 @@ impl Live {
             s.ski.length_m,
             s.robot.torso_length_m,
         );
+        // in the robot's frame the bodies are in its lateral plane: y, z and the roll
         let boxes: Vec<[f64; 9]> = boxes
             .iter()
-            .map(|b| {
-                [
-                    b.centre[1],
-                    b.centre[2],
-                    b.roll,
-                    b.size[0],
-                    b.size[1],
-                    b.size[2],
-                    b.rgba[0],
-                    b.rgba[1],
-                    b.rgba[2],
-                ]
-            })
+            .map(|b| packed(b, [b.centre[1], b.centre[2], b.roll]))
             .collect();
         let ratio = if tr.b_sr > 0.0 {
             tr.cop_deviation.abs() / tr.b_sr
@@ -141,6 +130,14 @@ impl Live {
     }
 }
 
+/// A box as the page reads it: three placement numbers, its size, its colour.
+fn packed(b: &skibot_mcap::BodyBox, place: [f64; 3]) -> [f64; 9] {
+    let [r, g, bl, _] = b.rgba;
+    [
+        place[0], place[1], place[2], b.size[0], b.size[1], b.size[2], r, g, bl,
+    ]
+}
+
 /// The scene message: the slope's triangles and the fences' boxes, world frame.
 pub(crate) fn scene_message(scene: &skibot_mcap::Scene) -> String {
     let slope: Vec<f32> = scene
@@ -151,19 +148,7 @@ pub(crate) fn scene_message(scene: &skibot_mcap::Scene) -> String {
     let fences: Vec<[f64; 9]> = scene
         .fence_boxes()
         .iter()
-        .map(|(_, b)| {
-            [
-                b.centre[0],
-                b.centre[1],
-                b.centre[2],
-                b.size[0],
-                b.size[1],
-                b.size[2],
-                b.rgba[0],
-                b.rgba[1],
-                b.rgba[2],
-            ]
-        })
+        .map(|(_, b)| packed(b, b.centre))
         .collect();
     json!({"type": "scene", "slope": slope, "fences": fences}).to_string()
 }

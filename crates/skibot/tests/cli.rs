@@ -784,6 +784,21 @@ fn a_realtime_run_keeps_the_wall_clock_and_reports_its_deadlines() {
     }
 }
 
+/// `tools/readback/read_mcap.py FILE`'s report: topics, schemas, counts, order, entities.
+fn read_mcap(file: &std::path::Path) -> serde_json::Value {
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tools/readback/read_mcap.py"
+    );
+    let r = Command::new("python3")
+        .arg(script)
+        .arg(file)
+        .output()
+        .expect("python3 runs");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    serde_json::from_slice(&r.stdout).unwrap()
+}
+
 /// Every run with a log also writes `run.mcap` (Foxglove schemas), read back here with the
 /// `mcap` Python reader: topics, schemas, message counts against the log, time order.
 #[test]
@@ -792,17 +807,7 @@ fn a_run_writes_an_mcap_file_that_reads_back() {
     let out = d.join("run");
     let o = short_run(&out, "2.0", &["--no-figures"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let script = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../tools/readback/read_mcap.py"
-    );
-    let r = Command::new("python3")
-        .arg(script)
-        .arg(out.join("run.mcap"))
-        .output()
-        .expect("python3 runs");
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let v = read_mcap(&out.join("run.mcap"));
     let rows = std::fs::read_to_string(out.join("log.csv"))
         .unwrap()
         .lines()
@@ -1184,17 +1189,7 @@ fn rendered_frames_go_into_the_mcap_file() {
             })
             .count() as u64
     };
-    let script = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../tools/readback/read_mcap.py"
-    );
-    let r = Command::new("python3")
-        .arg(script)
-        .arg(out.join("run.mcap"))
-        .output()
-        .expect("python3 runs");
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let v = read_mcap(&out.join("run.mcap"));
     for (topic, prefix) in [("/skibot/camera", "camera_"), ("/skibot/chase", "chase_")] {
         let t = &v["topics"][topic];
         assert_eq!(t["schema"], "foxglove.CompressedImage", "{v}");
