@@ -23,49 +23,56 @@ struct Cli {
     command: Command,
 }
 
+/// What `run` and `lower` share: the scenario, the outputs and how the run goes.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Scenario file (TOML); omit for the built-in default (the paper's experiment).
+    scenario: Option<PathBuf>,
+    /// Run a built-in scenario instead: `paper` (the default) or `carving`.
+    #[arg(long, conflicts_with = "scenario")]
+    preset: Option<String>,
+    /// Output directory: summary.json, scenario.toml, log.csv.
+    #[arg(long, default_value = "runs/latest")]
+    out: PathBuf,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Do not write the time-series log.
+    #[arg(long)]
+    no_log: bool,
+    /// Override a scenario value: `--set control.torso_locked=true` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Do not draw the figures and index.html.
+    #[arg(long)]
+    no_figures: bool,
+    /// Hold the run to the wall clock: the lower level at rates.control_hz, the upper at
+    /// rates.navigation_hz (vision included); summary.json reports each level's deadline
+    /// misses and jitter.
+    #[arg(long)]
+    realtime: bool,
+    /// The UDP link's key (overrides the scenario's `link.key_file`).
+    #[arg(long)]
+    key_file: Option<PathBuf>,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Run a scenario (the built-in default when none is given) and write its results.
     Run {
-        /// Scenario file (TOML); omit for the built-in default (the paper's experiment).
-        scenario: Option<PathBuf>,
-        /// Run a built-in scenario instead: `paper` (the default) or `carving`.
-        #[arg(long, conflicts_with = "scenario")]
-        preset: Option<String>,
-        /// Output directory: summary.json, scenario.toml, log.csv.
-        #[arg(long, default_value = "runs/latest")]
-        out: PathBuf,
-        /// Override the scenario's seed.
-        #[arg(long)]
-        seed: Option<u64>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-        /// Do not write the time-series log.
-        #[arg(long)]
-        no_log: bool,
-        /// Override a scenario value: `--set control.torso_locked=true` (repeatable).
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        sets: Vec<String>,
-        /// Do not draw the figures and index.html.
-        #[arg(long)]
-        no_figures: bool,
+        #[command(flatten)]
+        run: RunArgs,
         /// Also run the same scenario with the torso locked (into DIR/locked) and draw its ZMP
         /// beside this run's (the paper's figs. 14 and 17).
         #[arg(long)]
         compare_torso: bool,
-        /// Hold the run to the wall clock: the lower level at rates.control_hz, the upper at
-        /// rates.navigation_hz (vision included); summary.json reports each level's deadline
-        /// misses and jitter.
-        #[arg(long)]
-        realtime: bool,
         /// Run the upper level (navigation or the programme) in a second process linked over
         /// UDP on loopback, in lock-step: the same log as in one process (paper section 2).
         #[arg(long)]
         split: bool,
-        /// The UDP link's key (overrides the scenario's `link.key_file`).
-        #[arg(long)]
-        key_file: Option<PathBuf>,
         /// Stream the run to a page in the browser (printed address, loopback): the slope, the
         /// gates and the robot live, the chase camera beside a free view. The run starts when
         /// the page is opened; add --realtime to watch it at the pace of the wall clock.
@@ -81,35 +88,8 @@ enum Command {
         /// Address to listen on, IP:PORT (loopback only without a key).
         #[arg(long)]
         listen: String,
-        /// Scenario file (TOML); omit for the built-in default.
-        scenario: Option<PathBuf>,
-        /// Run a built-in scenario instead.
-        #[arg(long, conflicts_with = "scenario")]
-        preset: Option<String>,
-        /// Output directory.
-        #[arg(long, default_value = "runs/latest")]
-        out: PathBuf,
-        /// Override the scenario's seed.
-        #[arg(long)]
-        seed: Option<u64>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-        /// Do not write the time-series log.
-        #[arg(long)]
-        no_log: bool,
-        /// Override a scenario value (repeatable).
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        sets: Vec<String>,
-        /// Do not draw the figures and index.html.
-        #[arg(long)]
-        no_figures: bool,
-        /// Hold the run to the wall clock.
-        #[arg(long)]
-        realtime: bool,
-        /// The UDP link's key (overrides the scenario's `link.key_file`).
-        #[arg(long)]
-        key_file: Option<PathBuf>,
+        #[command(flatten)]
+        run: RunArgs,
     },
     /// The upper level (perception's answer to navigation, or the radius programme) of a split
     /// run: connects to `skibot lower --listen ADDR` and answers it until the run ends.
@@ -665,17 +645,6 @@ fn optimal(
 }
 
 #[allow(clippy::too_many_arguments)]
-/// What a run writes and how it runs.
-struct RunFlags {
-    quiet: bool,
-    no_log: bool,
-    no_figures: bool,
-    compare_torso: bool,
-    realtime: bool,
-    /// The live view's port, when streaming.
-    live: Option<u16>,
-}
-
 /// The arguments that give a child `skibot upper` the same scenario as this run.
 fn child_args(
     scenario: Option<&Path>,
@@ -704,25 +673,32 @@ fn child_args(
     a
 }
 
-#[allow(clippy::too_many_arguments)]
 fn run(
-    scenario: Option<&Path>,
-    preset_name: Option<&str>,
-    sets: &[String],
-    out: &Path,
-    seed: Option<u64>,
-    flags: RunFlags,
+    args: &RunArgs,
+    compare_torso: bool,
+    live: Option<u16>,
     side: &split::UpperSide,
-    key_file: Option<&Path>,
 ) -> Result<std::result::Result<(), Invalid>> {
-    let RunFlags {
+    let RunArgs {
+        scenario,
+        preset,
+        out,
+        seed,
         quiet,
         no_log,
+        sets,
         no_figures,
-        compare_torso,
         realtime,
-        live,
-    } = flags;
+        key_file,
+    } = args;
+    let (scenario, preset_name, out, key_file) = (
+        scenario.as_deref(),
+        preset.as_deref(),
+        out.as_path(),
+        key_file.as_deref(),
+    );
+    let (quiet, no_log, no_figures, realtime, seed) =
+        (*quiet, *no_log, *no_figures, *realtime, *seed);
     let (s, dir, name, terrain) = match prepared(scenario, preset_name, sets, seed) {
         Ok(v) => v,
         Err(e) => return Ok(Err(e)),
@@ -1057,79 +1033,26 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: Result<std::result::Result<(), Invalid>> = match cli.command {
         Command::Run {
-            scenario,
-            preset,
-            out,
-            seed,
-            quiet,
-            no_log,
-            sets,
-            no_figures,
+            run: args,
             compare_torso,
-            realtime,
             split,
-            key_file,
             live,
             port,
         } => {
             let side = if split {
                 split::UpperSide::Split(child_args(
-                    scenario.as_deref(),
-                    preset.as_deref(),
-                    &sets,
-                    seed,
+                    args.scenario.as_deref(),
+                    args.preset.as_deref(),
+                    &args.sets,
+                    args.seed,
                 ))
             } else {
                 split::UpperSide::Local
             };
-            run(
-                scenario.as_deref(),
-                preset.as_deref(),
-                &sets,
-                &out,
-                seed,
-                RunFlags {
-                    quiet,
-                    no_log,
-                    no_figures,
-                    compare_torso,
-                    realtime,
-                    live: live.then_some(port),
-                },
-                &side,
-                key_file.as_deref(),
-            )
+            run(&args, compare_torso, live.then_some(port), &side)
         }
-        Command::Lower {
-            listen,
-            scenario,
-            preset,
-            out,
-            seed,
-            quiet,
-            no_log,
-            sets,
-            no_figures,
-            realtime,
-            key_file,
-        } => match skibot_link::parse_addr(&listen) {
-            Ok(addr) => run(
-                scenario.as_deref(),
-                preset.as_deref(),
-                &sets,
-                &out,
-                seed,
-                RunFlags {
-                    quiet,
-                    no_log,
-                    no_figures,
-                    compare_torso: false,
-                    realtime,
-                    live: None,
-                },
-                &split::UpperSide::Listen(addr),
-                key_file.as_deref(),
-            ),
+        Command::Lower { listen, run: args } => match skibot_link::parse_addr(&listen) {
+            Ok(addr) => run(&args, false, None, &split::UpperSide::Listen(addr)),
             Err(e) => Ok(Err(Invalid(format!("--listen: {e}")))),
         },
         Command::Upper {
