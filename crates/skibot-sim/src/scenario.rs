@@ -398,6 +398,13 @@ impl Scenario {
         toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialise the scenario: {e}\n"))
     }
 
+    /// Simulated time of upper-level step `n` (the first is 1, at 0 s; saved frames are named
+    /// by it): the first control tick `k` with `floor(k nav / control) = n - 1`.
+    pub fn upper_step_time(&self, n: u64) -> f64 {
+        let (control, nav) = (self.rates.control_hz, self.rates.navigation_hz);
+        (n.saturating_sub(1) as f64 * control / nav).ceil() / control
+    }
+
     /// Whether a run renders camera frames: for vision perception, or to keep frames.
     pub fn renders(&self) -> bool {
         self.perception.source == skibot_plant::perception::Source::Vision

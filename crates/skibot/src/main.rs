@@ -527,7 +527,6 @@ fn run_frames(dir: &Path, s: &Scenario) -> Result<Vec<skibot_mcap::Frame>> {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return Ok(out);
     };
-    let (control, nav) = (s.rates.control_hz, s.rates.navigation_hz);
     for e in entries {
         let e = e.with_context(|| format!("listing {}", dir.display()))?;
         let name = e.file_name().to_string_lossy().to_string();
@@ -540,12 +539,10 @@ fn run_frames(dir: &Path, s: &Scenario) -> Result<Vec<skibot_mcap::Frame>> {
             _ => continue,
         };
         let Ok(n) = n.parse::<u64>() else { continue };
-        // upper step N runs at the first tick k with floor(k nav / control) = N - 1
-        let tick = (n.saturating_sub(1) as f64 * control / nav).ceil();
         let png = std::fs::read(e.path()).with_context(|| format!("reading {name}"))?;
         out.push(skibot_mcap::Frame {
             camera,
-            t: tick / control,
+            t: s.upper_step_time(n),
             png,
         });
     }
@@ -830,6 +827,16 @@ fn run(
                 blue: l.color == skibot_sim::FenceColor::Blue,
             })
             .collect();
+        // the gates navigation estimated, for the 3D replay
+        let marks: Vec<serde_json::Value> = estimates
+            .iter()
+            .map(|m| serde_json::json!({"x": m.x, "y": m.y, "blue": m.blue}))
+            .collect();
+        rundir::write_atomic(
+            out.join("estimates.json"),
+            serde_json::to_string(&marks)? + "\n",
+        )
+        .with_context(|| format!("writing {}/estimates.json", out.display()))?;
         let locked_dir = out.join("locked");
         let locked = if compare_torso {
             let mut l = s.clone();

@@ -12,8 +12,10 @@ use crate::Invalid;
 const LOCK: &str = ".skibot-run.lock";
 
 /// What a run writes at the top of its folder (besides the figures).
-const OUTPUTS: [&str; 7] = [
+const OUTPUTS: [&str; 9] = [
     "log.csv",
+    "run.glb",
+    "estimates.json",
     "run.mcap",
     "summary.json",
     "optimal.json",

@@ -44,8 +44,33 @@ fn page(dir: &Path) -> String {
         .map(|f| format!("<img src=\"/run/{f}.png\" alt=\"{f}\">\n"))
         .collect();
     PAGE.replace("__TITLE__", &esc(&title))
+        .replace("__FRAMES__", &camera_frames(dir))
         .replace("__SUMMARY__", &skibot_report::summary_table(&summary))
         .replace("__FIGURES__", &figures)
+}
+
+/// The robot camera's saved frames as a JSON array of `[t, name]`, in time order (frame `N` is
+/// upper step `N`).
+fn camera_frames(dir: &Path) -> String {
+    let Ok(s) = skibot_sim::Scenario::read(&dir.join("scenario.toml")) else {
+        return "[]".into();
+    };
+    let mut frames: Vec<(f64, String)> = std::fs::read_dir(dir.join("frames"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            let n: u64 = name
+                .strip_prefix("camera_")?
+                .strip_suffix(".png")?
+                .parse()
+                .ok()?;
+            Some((s.upper_step_time(n), name))
+        })
+        .collect();
+    frames.sort_by(|a, b| a.0.total_cmp(&b.0));
+    serde_json::to_string(&frames).unwrap_or_else(|_| "[]".into())
 }
 
 /// A file of the run: only plain names directly in `dir` (no path separators, no dot files).
@@ -109,6 +134,12 @@ pub(crate) fn serve(
         } else if let Some((_, b)) = VENDOR.iter().find(|(p, _)| *p == url) {
             (b.to_vec(), "text/javascript")
         } else if let Some(f) = url.strip_prefix("/run/").and_then(|n| run_file(dir, n)) {
+            f
+        } else if let Some(f) = url
+            .strip_prefix("/frames/")
+            .filter(|n| n.ends_with(".png"))
+            .and_then(|n| run_file(&dir.join("frames"), n))
+        {
             f
         } else {
             let _ =

@@ -979,7 +979,8 @@ fn the_replay_page_is_served_on_loopback() {
     use std::io::{BufRead, Read, Write};
     let d = tmp("view");
     let out = d.join("run");
-    let o = short_run(&out, "2.0", &[]);
+    // with the robot camera's frames saved, every 5th upper step
+    let o = short_run(&out, "2.0", &["--set", "render.keep_every=5"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let mut child = Command::new(env!("CARGO_BIN_EXE_skibot"))
         .args(["view", out.to_str().unwrap(), "--port", "0"])
@@ -1020,11 +1021,32 @@ fn the_replay_page_is_served_on_loopback() {
     assert!(body.len() > 100_000);
     let (_, body) = get("/run/run.glb");
     assert_eq!(&body[..4], b"glTF");
+    // the log for the plots, the gate estimates, the camera's frames and their times
+    let (head, body) = get("/run/log.csv");
+    assert!(
+        head.contains(" 200") && body.starts_with(b"t,x,y,"),
+        "{head}"
+    );
+    let (head, body) = get("/run/estimates.json");
+    assert!(head.contains(" 200"), "{head}");
+    let marks: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert!(marks.is_array());
+    assert!(
+        page.contains("\"camera_00005.png\""),
+        "the frames' list in the page"
+    );
+    let (head, body) = get("/frames/camera_00005.png");
+    assert!(
+        head.contains(" 200") && body.starts_with(b"\x89PNG"),
+        "{head}"
+    );
     for bad in [
         "/run/scenario.toml",
         "/run/..%2Fsummary.json",
         "/run/.skibot-run.lock",
         "/etc/passwd",
+        "/frames/../summary.json",
+        "/frames/camera_00005.txt",
     ] {
         let (head, _) = get(bad);
         assert!(head.contains(" 404"), "{bad}: {head}");
