@@ -26,6 +26,7 @@ pub use skibot_msgs::FenceColor;
 use skibot_msgs::Perception;
 use skibot_msgs::{LowerCommand, LowerState, MotorCommand, SensorFrame};
 use skibot_nav::NavDetail;
+use skibot_perception::{Perceiver, PerceptionInput};
 pub use skibot_plant::perception::Source as PerceptionSource;
 use skibot_plant::perception::{GateTruth, GeometricPerception};
 use skibot_plant::{Continuous, Plant, PlantError, PlantModel, Sensors, Truth};
@@ -67,6 +68,37 @@ pub struct TickRecord {
     pub nav: NavDetail,
 }
 
+/// The world's geometric model of what the camera would see (`[perception] source =
+/// "geometric"`): from the camera's true place and the gates' true places, with the model's
+/// noise, range and field of view; a stand-in for the camera and the detector together.
+struct GeometricPerceiver {
+    model: GeometricPerception,
+    gates: Vec<GateTruth>,
+}
+
+impl Perceiver for GeometricPerceiver {
+    fn perceive(&mut self, i: &PerceptionInput) -> Perception {
+        let [x, y, heading] = i.world_pose;
+        self.model.observe(i.t, x, y, heading, &self.gates)
+    }
+}
+
+/// The course's gates as the world knows them.
+fn gate_truths(s: &Scenario) -> Vec<GateTruth> {
+    s.course
+        .gates
+        .iter()
+        .map(|g| GateTruth {
+            x: g.x_m,
+            y: g.y_m,
+            color: match g.color {
+                GateColor::Blue => FenceColor::Blue,
+                GateColor::Red => FenceColor::Red,
+            },
+        })
+        .collect()
+}
+
 /// Errors of a run.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
@@ -97,11 +129,12 @@ pub struct Simulation {
     tracker: summary::Tracker,
     /// The upper level: navigation or the radius programme, in this process or over the link.
     upper: Box<dyn UpperLevel>,
-    perception_model: GeometricPerception,
-    gates: Vec<GateTruth>,
     perception: Perception,
     nav: NavDetail,
     vision: Option<Vision>,
+    /// Perception: the robot's vision pipeline on the world's images, or the world's
+    /// geometric model of what the camera would see.
+    perceiver: Box<dyn Perceiver>,
     optimal: Option<optimal::OptimalLine>,
     /// Set from outside (a signal handler) to stop [`Simulation::run`] at the next tick.
     interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
@@ -157,6 +190,16 @@ impl Simulation {
         let tracker =
             summary::Tracker::new(s, &plant.model.terrain, optimal.as_ref().map(|o| o.time_s));
         let upper = Box::new(LocalUpper::new(s, &model));
+        let vision = s.renders().then(|| Vision::new(s, &plant.model.terrain));
+        let perceiver: Box<dyn Perceiver> = match &vision {
+            Some(v) if s.perception.source == PerceptionSource::Vision => {
+                Box::new(Vision::perceiver(s, &v.image))
+            }
+            _ => Box::new(GeometricPerceiver {
+                model: GeometricPerception::new(&s.perception, s.seed),
+                gates: gate_truths(s),
+            }),
+        };
         Self {
             scenario: s.clone(),
             model,
@@ -172,22 +215,10 @@ impl Simulation {
             record: TickRecord::default(),
             tracker,
             upper,
-            perception_model: GeometricPerception::new(&s.perception, s.seed),
-            gates: c
-                .gates
-                .iter()
-                .map(|g| GateTruth {
-                    x: g.x_m,
-                    y: g.y_m,
-                    color: match g.color {
-                        GateColor::Blue => FenceColor::Blue,
-                        GateColor::Red => FenceColor::Red,
-                    },
-                })
-                .collect(),
             perception: Perception::nothing(0.0, s.perception.range_m),
             nav: NavDetail::default(),
-            vision: s.renders().then(|| Vision::new(s, &plant.model.terrain)),
+            perceiver,
+            vision,
             optimal,
             interrupt: None,
             link: faults::Link::new(&s.link, s.seed),
@@ -280,19 +311,22 @@ impl Simulation {
         let (x, y) = (st.c.x - lat * st.c.phi.sin(), st.c.y + lat * st.c.phi.cos());
         let by_vision = self.scenario.perception.source == PerceptionSource::Vision;
         let blackout = faults::within(&self.scenario.faults.camera_blackout, t);
-        self.perception = match self.vision.as_mut() {
+        let image = match self.vision.as_mut() {
             Some(v) if by_vision => {
                 v.frame += 1;
                 v.render_camera(&self.scenario, &self.plant);
-                let heading = self.upper.heading();
-                let p = v.perceive(&self.scenario, t, up, heading, gps_speed);
-                // one frame of latency
-                std::mem::replace(&mut v.pending, p)
+                Some(&v.image)
             }
-            _ => self
-                .perception_model
-                .observe(t, x, y, st.c.phi, &self.gates),
+            _ => None,
         };
+        self.perception = self.perceiver.perceive(&PerceptionInput {
+            t,
+            lower: up,
+            heading: self.upper.heading(),
+            gps_speed,
+            image,
+            world_pose: [x, y, st.c.phi],
+        });
         if blackout {
             self.perception = Perception::nothing(t, self.scenario.perception.range_m);
         }
@@ -376,7 +410,7 @@ impl Simulation {
 
     /// The detections in the last camera frame, when perception is vision.
     pub fn detections(&self) -> &[skibot_vision::Detection] {
-        self.vision.as_ref().map_or(&[], |v| &v.detections)
+        self.perceiver.detections()
     }
 
     /// Renders the robot's view now (whatever the perception), into the frame buffer, and
@@ -392,7 +426,7 @@ impl Simulation {
             v.annotated.height = v.image.height;
             v.annotated.rgb.clear();
             v.annotated.rgb.extend_from_slice(&v.image.rgb);
-            skibot_vision::annotate(&mut v.annotated, &v.detections);
+            skibot_vision::annotate(&mut v.annotated, self.perceiver.detections());
             return Some(&v.annotated);
         }
         Some(&v.image)

@@ -1,16 +1,14 @@
-//! The camera in the loop: the world renders the robot's view from the plant's true pose
-//! (that is the world's job), and the upper level's vision sees only the pixels and what the
+//! The camera in the loop, the world's side: the world renders the robot's view from the
+//! plant's true pose; the robot's side (`skibot-perception`) sees only the pixels and what the
 //! lower level reports (inclination, torso angle and ground inclination give the image's
 //! expected roll, `theta + q3 + psi`), plus the GPS speed for the size filter. Also the chase
 //! view, the paper's environment camera (fig. 11), drawn from the true pose.
 
 use skibot_model::dof;
 use skibot_model::Vec2;
-use skibot_msgs::{LowerState, Perception};
+use skibot_perception::VisionPerceiver;
 use skibot_plant::Plant;
-use skibot_vision::{
-    Camera, Detection, Detector, Fence, GateTracker, Ground, Image, Pose, Quad, Renderer, Scene,
-};
+use skibot_vision::{Camera, Fence, Ground, Image, Pose, Quad, Renderer, Scene};
 use skibot_world::{GateColor, Terrain};
 
 use crate::Scenario;
@@ -34,17 +32,12 @@ impl FrameKind {
     }
 }
 
-/// The rendered world, the robot's vision, and their buffers (allocated once).
+/// The world's side of the camera: the rendered scene and its buffers (allocated once).
 pub(crate) struct Vision {
     pub scene: Scene,
     pub renderer: Renderer,
     pub image: Image,
-    pub detector: Detector,
-    pub detections: Vec<Detection>,
-    pub tracker: GateTracker,
     pub frame: u64,
-    /// The last frame's observations: navigation gets them one frame late.
-    pub pending: Perception,
     pub chase: Image,
     /// A copy of the camera frame with the detections drawn.
     pub annotated: Image,
@@ -74,22 +67,23 @@ impl Vision {
         // grow the renderer's buffers now, so that the run allocates nothing
         let cam = Camera::new(&s.camera, Pose::default());
         renderer.render(&cam, &scene, &s.light, 0, &mut image);
-        let mut detector = Detector::new(&s.detector);
-        let mut detections = Vec::with_capacity(256);
-        detector.detect(&image, &cam, &mut detections);
         Self {
             scene,
             renderer,
             image,
-            detector,
-            detections,
-            tracker: GateTracker::new(&s.tracker),
             frame: 0,
-            pending: Perception::nothing(0.0, s.tracker.max_distance_m),
             chase: Image::new(w, h),
             annotated: Image::new(w, h),
             quads: Vec::with_capacity(16),
         }
+    }
+
+    /// The robot's vision pipeline for the scenario, its buffers grown on `warm` (the
+    /// world's first image).
+    pub fn perceiver(s: &Scenario, warm: &Image) -> VisionPerceiver {
+        let mut p = VisionPerceiver::new(&s.camera, &s.detector, &s.tracker, s.perception.range_m);
+        p.warm_up(warm);
+        p
     }
 
     /// The robot camera's true pose: on the torso top, looking along the direction of travel
@@ -115,22 +109,6 @@ impl Vision {
         }
     }
 
-    /// The camera as the robot models it: at its own origin, looking along navigation's
-    /// dead-reckoned heading (the fences face up the fall line, so their foreshortening
-    /// depends on the heading) with the mounting pitch, rolled by the reported
-    /// `theta + q3 + psi` (the paper's expected rotation of the fences in the image).
-    pub fn robot_camera(s: &Scenario, lower: &LowerState, heading: f64) -> Camera {
-        Camera::new(
-            &s.camera,
-            Pose {
-                position: [0.0; 3],
-                heading,
-                pitch: s.camera.pitch_deg.to_radians(),
-                roll: lower.theta + lower.torso + lower.psi,
-            },
-        )
-    }
-
     /// Renders the robot's view into `self.image` (frame number `self.frame`).
     pub fn render_camera(&mut self, s: &Scenario, plant: &Plant) {
         let cam = Camera::new(&s.camera, Self::camera_pose(s, plant));
@@ -141,34 +119,6 @@ impl Vision {
             s.seed ^ self.frame,
             &mut self.image,
         );
-    }
-
-    /// The vision pipeline on the last rendered image: detect with the robot's camera model
-    /// (heading from navigation's estimate), filter the sizes, and report at most
-    /// [`Perception::CAPACITY`] gates within range.
-    pub fn perceive(
-        &mut self,
-        s: &Scenario,
-        t: f64,
-        lower: &LowerState,
-        heading: f64,
-        speed: f64,
-    ) -> Perception {
-        let cam = Self::robot_camera(s, lower, heading);
-        self.detector
-            .detect(&self.image, &cam, &mut self.detections);
-        let range = s.perception.range_m;
-        self.detections.retain(|d| d.distance <= range);
-        let mut p = Perception {
-            t,
-            ..Default::default()
-        };
-        let (n, target) = self
-            .tracker
-            .update(t, speed, &self.detections, &mut p.gates);
-        p.count = n;
-        p.target = target;
-        p
     }
 
     /// Renders the chase view: behind the robot and above it, looking at its torso, with the
