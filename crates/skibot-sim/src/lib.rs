@@ -13,6 +13,7 @@ pub mod optimal;
 pub mod programme;
 pub mod realtime;
 pub mod scenario;
+pub mod schedule;
 pub mod split;
 pub mod summary;
 pub mod upper;
@@ -295,10 +296,7 @@ impl Simulation {
 
     fn upper_level_due(&self) -> bool {
         let r = &self.scenario.rates;
-        let k = self.tick as f64;
-        self.tick == 0
-            || (k * r.navigation_hz / r.control_hz).floor()
-                > ((k - 1.0) * r.navigation_hz / r.control_hz).floor()
+        schedule::due(r.navigation_hz, r.control_hz, self.tick)
     }
 
     /// Perception for the upper step at `t`: the camera and vision, or the geometric model of

@@ -233,6 +233,15 @@ enum ScenarioCommand {
         /// Scenario file (TOML).
         scenario: PathBuf,
     },
+    /// Print the static schedule: each block of a control tick, in order, with its rate, what
+    /// it reads and what it writes.
+    Schedule {
+        /// Scenario file (TOML); omit for the built-in default.
+        scenario: Option<PathBuf>,
+        /// A built-in scenario instead.
+        #[arg(long, conflicts_with = "scenario")]
+        preset: Option<String>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -1339,6 +1348,20 @@ fn main() -> ExitCode {
                     Ok(())
                 }
             }),
+            ScenarioCommand::Schedule { scenario, preset } => {
+                Ok(
+                    prepared(scenario.as_deref(), preset.as_deref(), &[], None).map(|(s, ..)| {
+                        println!("| block | rate (Hz) | reads | writes | code |");
+                        println!("|---|---|---|---|---|");
+                        for b in skibot_sim::schedule::blocks(&s) {
+                            println!(
+                                "| {} | {} | {} | {} | {} |",
+                                b.name, b.rate_hz, b.reads, b.writes, b.code
+                            );
+                        }
+                    }),
+                )
+            }
             ScenarioCommand::Check { scenario } => {
                 // the same lifecycle as `run`: what is valid here runs there
                 Ok(load(Some(&scenario)).and_then(|(s, dir, name)| {
