@@ -25,6 +25,25 @@ fn short_run(out: &std::path::Path, seconds: &str, extra: &[&str]) -> Output {
     skibot(&args)
 }
 
+/// `skibot sweep --seeds SEEDS --quiet --set sim.duration_s=SECONDS --out OUT EXTRA...`, which
+/// must succeed.
+fn short_sweep(out: &std::path::Path, seeds: &str, seconds: &str, extra: &[&str]) {
+    let duration = format!("sim.duration_s={seconds}");
+    let mut args = vec![
+        "sweep",
+        "--seeds",
+        seeds,
+        "--quiet",
+        "--set",
+        &duration,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = skibot(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("skibot-cli-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -699,21 +718,7 @@ fn broken_images_are_refused_one_by_one() {
 fn a_resumed_sweep_equals_an_unbroken_one() {
     let d = tmp("resume");
     let (a, b) = (d.join("a"), d.join("b"));
-    let sweep = |out: &std::path::Path, extra: &[&str]| {
-        let mut args = vec![
-            "sweep",
-            "--seeds",
-            "6",
-            "--quiet",
-            "--set",
-            "sim.duration_s=3.0",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        let o = skibot(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    };
+    let sweep = |out: &std::path::Path, extra: &[&str]| short_sweep(out, "6", "3.0", extra);
     sweep(&a, &[]);
     sweep(&b, &[]);
     // as if killed after three runs, the fourth line half written
@@ -850,21 +855,7 @@ fn a_run_writes_an_mcap_file_that_reads_back() {
 #[test]
 fn shards_merge_into_the_one_machine_sweep() {
     let d = tmp("shards");
-    let sweep = |out: &std::path::Path, extra: &[&str]| {
-        let mut args = vec![
-            "sweep",
-            "--seeds",
-            "7",
-            "--quiet",
-            "--set",
-            "sim.duration_s=2.0",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        let o = skibot(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    };
+    let sweep = |out: &std::path::Path, extra: &[&str]| short_sweep(out, "7", "2.0", extra);
     sweep(&d.join("one"), &[]);
     for k in 0..3 {
         sweep(&d.join(format!("s{k}")), &["--shard", &format!("{k}/3")]);
