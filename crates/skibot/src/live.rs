@@ -14,7 +14,7 @@ use std::net::SocketAddr;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 use std::time::Duration;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde_json::json;
 use tungstenite::protocol::Role;
 use tungstenite::{Message, WebSocket};
@@ -45,14 +45,10 @@ impl Live {
         scene: String,
         every_s: f64,
     ) -> Result<std::result::Result<Self, Invalid>> {
-        let server = match tiny_http::Server::http(("127.0.0.1", port)) {
-            Ok(s) => s,
-            Err(e) => return Ok(Err(Invalid(format!("--port {port}: {e}")))),
+        let (server, addr) = match crate::view::loopback_server(port)? {
+            Ok(v) => v,
+            Err(e) => return Ok(Err(e)),
         };
-        let addr = server
-            .server_addr()
-            .to_ip()
-            .context("the live view's address")?;
         let (tx, rx) = sync_channel::<String>(256);
         let (ctx, connected) = sync_channel::<()>(1);
         let thread = std::thread::spawn(move || serve(server, scene, rx, ctx));

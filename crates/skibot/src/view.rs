@@ -89,6 +89,22 @@ fn run_file(dir: &Path, name: &str) -> Option<(Vec<u8>, &'static str)> {
     std::fs::read(dir.join(name)).ok().map(|b| (b, kind))
 }
 
+/// An HTTP server on `127.0.0.1:port` (0: any free port) and its address; a port that cannot
+/// be bound is refused naming `--port`.
+pub(crate) fn loopback_server(
+    port: u16,
+) -> Result<std::result::Result<(tiny_http::Server, std::net::SocketAddr), Invalid>> {
+    let server = match tiny_http::Server::http(("127.0.0.1", port)) {
+        Ok(s) => s,
+        Err(e) => return Ok(Err(Invalid(format!("--port {port}: {e}")))),
+    };
+    let addr = server
+        .server_addr()
+        .to_ip()
+        .context("the server's address")?;
+    Ok(Ok((server, addr)))
+}
+
 /// Serves the run in `dir` on `127.0.0.1:port` (0: any free port) until interrupted; prints
 /// the address first.
 pub(crate) fn serve(
@@ -107,14 +123,10 @@ pub(crate) fn serve(
             return Ok(Err(e));
         }
     }
-    let server = match tiny_http::Server::http(("127.0.0.1", port)) {
-        Ok(s) => s,
-        Err(e) => return Ok(Err(Invalid(format!("--port {port}: {e}")))),
+    let (server, addr) = match loopback_server(port)? {
+        Ok(v) => v,
+        Err(e) => return Ok(Err(e)),
     };
-    let addr = server
-        .server_addr()
-        .to_ip()
-        .context("the server's address")?;
     println!("http://{addr}/");
     let header = |k: &str, v: &str| {
         tiny_http::Header::from_bytes(k.as_bytes(), v.as_bytes())
