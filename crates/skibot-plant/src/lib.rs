@@ -151,6 +151,16 @@ impl Truth {
             + Vec2::new(inv, slope * inv) * self.lateral[k]
     }
 
+    /// The true centre of pressure's deviation over `b_sr` (0 when there is no support
+    /// width): 1 means a ski off the snow.
+    pub fn cop_ratio(&self) -> f64 {
+        if self.b_sr > 0.0 {
+            self.cop_deviation.abs() / self.b_sr
+        } else {
+            0.0
+        }
+    }
+
     /// The contact point of ski `k` in S.
     pub fn contact_point(&self, k: usize) -> Vec2 {
         Vec2::new(self.point[k][0], self.point[k][1])

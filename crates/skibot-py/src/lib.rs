@@ -105,8 +105,7 @@ impl Sim {
         let sim = self.sim()?;
         let mut outcome = None;
         let input = loop {
-            if let Err(e) = sim.step() {
-                let _ = e;
+            if sim.step().is_err() {
                 outcome = Some(Outcome::Diverged);
                 break None;
             }
@@ -342,11 +341,7 @@ impl Sim {
         d.set_item("v", c.v)?;
         d.set_item("q", c.q.to_vec())?;
         d.set_item("qd", c.qd.to_vec())?;
-        let ratio = if tr.b_sr > 0.0 {
-            tr.cop_deviation.abs() / tr.b_sr
-        } else {
-            0.0
-        };
+        let ratio = tr.cop_ratio();
         d.set_item("cop_ratio", ratio)?;
         d.set_item("curvature", tr.curvature)?;
         d.set_item("normal", tr.normal.to_vec())?;

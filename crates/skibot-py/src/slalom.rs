@@ -153,11 +153,7 @@ impl Episode {
         st.reward += 10.0 * (passed - self.passed.min(passed)) as f64;
         self.passed = passed;
         st.passed = passed;
-        let ratio = if r.truth.b_sr > 0.0 {
-            r.truth.cop_deviation.abs() / r.truth.b_sr
-        } else {
-            0.0
-        };
+        let ratio = r.truth.cop_ratio();
         st.reward -= 20.0 * (ratio - 0.5).max(0.0);
         // a gate left behind unpassed ends the episode
         let behind = self.gates.iter().filter(|g| **g < x - 1.0).count();

@@ -360,10 +360,8 @@ impl Simulation {
             if let Some(a) =
                 answer.filter(|_| !faults::within(&self.scenario.faults.upper_silent, t))
             {
-                let period = (self.scenario.rates.control_hz / self.scenario.rates.navigation_hz)
-                    .round()
-                    .max(1.0) as u64;
-                self.link.send(a.command, self.tick, self.dt, period);
+                self.link
+                    .send(a.command, self.tick, self.dt, self.upper_period());
             }
         }
         // the lower level follows the newest command it holds while it is fresh
@@ -624,10 +622,14 @@ impl Simulation {
             seq: self.seq,
             ..command
         };
-        let period = (self.scenario.rates.control_hz / self.scenario.rates.navigation_hz)
-            .round()
-            .max(1.0) as u64;
-        self.link.send(command, self.tick, self.dt, period);
+        self.link
+            .send(command, self.tick, self.dt, self.upper_period());
+    }
+
+    /// The upper level's period in control ticks (the link holds reordered commands that long).
+    fn upper_period(&self) -> u64 {
+        let r = &self.scenario.rates;
+        (r.control_hz / r.navigation_hz).round().max(1.0) as u64
     }
 
     /// Drives the motors with `motor` from now on in place of the low-level controller's
@@ -635,11 +637,6 @@ impl Simulation {
     /// the lower level's task stepped from outside.
     pub fn set_motor_override(&mut self, motor: Option<MotorCommand>) {
         self.motor_override = motor;
-    }
-
-    /// Whether the next tick makes an upper-level step.
-    pub fn upper_step_next(&self) -> bool {
-        self.upper_level_due()
     }
 
     /// The last tick's record.

@@ -143,11 +143,7 @@ pub fn write_row<W: Write>(
     let lo = &r.lower;
     let s = &r.sensor;
     let d = &r.detail;
-    let ratio = if tr.b_sr > 0.0 {
-        tr.cop_deviation.abs() / tr.b_sr
-    } else {
-        0.0
-    };
+    let ratio = tr.cop_ratio();
     let nan = [f64::NAN; 2];
     // the field at the logged state, with which that state replays
     let field = replay.map_or(tr.field, |t| t.field);

@@ -96,11 +96,7 @@ impl Live {
             .iter()
             .map(|b| packed(b, [b.centre[1], b.centre[2], b.roll]))
             .collect();
-        let ratio = if tr.b_sr > 0.0 {
-            tr.cop_deviation.abs() / tr.b_sr
-        } else {
-            0.0
-        };
+        let ratio = tr.cop_ratio();
         let msg = json!({
             "type": "frame", "t": r.t, "pose": [c.x, c.y, ground, c.phi], "v": c.v,
             "cop": ratio, "boxes": boxes,

@@ -529,34 +529,49 @@ fn write_mcap(out: &Path, s: &Scenario, terrain: &skibot_world::Terrain) -> Resu
     Ok(())
 }
 
-/// The camera and chase frames a run saved (`frames/camera_NNNNN.png`, `chase_...`), with the
-/// time of their upper-level step `N` (the first at 0), in time order.
-fn run_frames(dir: &Path, s: &Scenario) -> Result<Vec<skibot_mcap::Frame>> {
-    let mut out = Vec::new();
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return Ok(out);
-    };
-    for e in entries {
-        let e = e.with_context(|| format!("listing {}", dir.display()))?;
-        let name = e.file_name().to_string_lossy().to_string();
-        let Some(stem) = name.strip_suffix(".png") else {
-            continue;
-        };
-        let (camera, n) = match stem.split_once('_') {
-            Some(("camera", n)) => ("camera", n),
-            Some(("chase", n)) => ("chase", n),
-            _ => continue,
-        };
-        let Ok(n) = n.parse::<u64>() else { continue };
-        let png = std::fs::read(e.path()).with_context(|| format!("reading {name}"))?;
-        out.push(skibot_mcap::Frame {
-            camera,
-            t: s.upper_step_time(n),
-            png,
-        });
-    }
+/// A saved frame: its camera (`camera` or `chase`), its time and its file name.
+pub(crate) struct SavedFrame {
+    pub(crate) camera: &'static str,
+    pub(crate) t: f64,
+    pub(crate) name: String,
+}
+
+/// The frames a run saved in `dir` (`camera_NNNNN.png`, `chase_...`, frame `N` being upper
+/// step `N`), in time order.
+pub(crate) fn saved_frames(dir: &Path, s: &Scenario) -> Vec<SavedFrame> {
+    let mut out: Vec<SavedFrame> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            let (camera, n) = match name.strip_suffix(".png")?.split_once('_')? {
+                ("camera", n) => ("camera", n),
+                ("chase", n) => ("chase", n),
+                _ => return None,
+            };
+            let t = s.upper_step_time(n.parse().ok()?);
+            Some(SavedFrame { camera, t, name })
+        })
+        .collect();
     out.sort_by(|a, b| a.t.total_cmp(&b.t).then(a.camera.cmp(b.camera)));
-    Ok(out)
+    out
+}
+
+/// The camera and chase frames a run saved, with their images, for run.mcap.
+fn run_frames(dir: &Path, s: &Scenario) -> Result<Vec<skibot_mcap::Frame>> {
+    saved_frames(dir, s)
+        .into_iter()
+        .map(|f| {
+            let png =
+                std::fs::read(dir.join(&f.name)).with_context(|| format!("reading {}", f.name))?;
+            Ok(skibot_mcap::Frame {
+                camera: f.camera,
+                t: f.t,
+                png,
+            })
+        })
+        .collect()
 }
 
 /// Draws a run directory's figures and index.html.

@@ -55,21 +55,11 @@ fn camera_frames(dir: &Path) -> String {
     let Ok(s) = skibot_sim::Scenario::read(&dir.join("scenario.toml")) else {
         return "[]".into();
     };
-    let mut frames: Vec<(f64, String)> = std::fs::read_dir(dir.join("frames"))
+    let frames: Vec<(f64, String)> = crate::saved_frames(&dir.join("frames"), &s)
         .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| {
-            let name = e.file_name().to_string_lossy().to_string();
-            let n: u64 = name
-                .strip_prefix("camera_")?
-                .strip_suffix(".png")?
-                .parse()
-                .ok()?;
-            Some((s.upper_step_time(n), name))
-        })
+        .filter(|f| f.camera == "camera")
+        .map(|f| (f.t, f.name))
         .collect();
-    frames.sort_by(|a, b| a.0.total_cmp(&b.0));
     serde_json::to_string(&frames).unwrap_or_else(|_| "[]".into())
 }
 
