@@ -57,22 +57,23 @@ impl LowerParams {
     /// Checks every field.
     pub fn check(&self, c: &mut Checker) {
         c.within("lower.watchdog_ms", self.watchdog_ms, 10.0, 10_000.0);
-        c.positive("lower.fallback_stance_m", self.fallback_stance_m);
+        c.positive("lower.fallback_stance_m", self.fallback_stance_m, 2.0);
         c.positive(
             "lower.fallback_curvature_rate",
             self.fallback_curvature_rate,
+            10.0,
         );
-        c.positive("lower.max_gyro_rate", self.max_gyro_rate);
-        c.positive("lower.max_force_n", self.max_force_n);
-        c.positive("lower.max_speed_mps", self.max_speed_mps);
+        c.positive("lower.max_gyro_rate", self.max_gyro_rate, 100.0);
+        c.positive("lower.max_force_n", self.max_force_n, 1e5);
+        c.positive("lower.max_speed_mps", self.max_speed_mps, 100.0);
         c.within(
             "lower.encoder_stuck_ms",
             self.encoder_stuck_ms,
             1.0,
             10_000.0,
         );
-        c.positive("lower.encoder_stuck_rate", self.encoder_stuck_rate);
-        c.positive("lower.encoder_rejoin_rate", self.encoder_rejoin_rate);
+        c.positive("lower.encoder_stuck_rate", self.encoder_stuck_rate, 10.0);
+        c.positive("lower.encoder_rejoin_rate", self.encoder_rejoin_rate, 10.0);
     }
 }
 

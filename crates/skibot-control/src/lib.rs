@@ -28,6 +28,10 @@ use skibot_model::zmp::{self, Stance, StanceWrench, TorsoAt};
 use skibot_model::{Checker, RobotModel, Vec2};
 use skibot_msgs::{mode, LowerCommand, LowerState, MotorCommand, SensorFrame};
 
+/// The highest corner frequency a filter of the lower level may have, Hz: half the paper's
+/// 1 kHz control rate (a filter above it does nothing a sampled controller can use).
+pub const FILTER_HZ_MAX: f64 = 500.0;
+
 /// Controller parameters (scenario section `[control]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -197,11 +201,11 @@ impl ControlParams {
     /// Validates every field, naming it under `prefix`; `control_hz` is the controller's rate.
     pub fn check(&self, prefix: &str, control_hz: f64, c: &mut Checker) {
         let f = |n: &str| format!("{prefix}.{n}");
-        c.positive(&f("gravity_mps2"), self.gravity_mps2);
-        c.positive(&f("psi_filter_hz"), self.psi_filter_hz);
-        c.positive(&f("tilt_fusion_hz"), self.tilt_fusion_hz);
-        c.positive(&f("rate_filter_hz"), self.rate_filter_hz);
-        c.positive(&f("speed_filter_hz"), self.speed_filter_hz);
+        c.positive(&f("gravity_mps2"), self.gravity_mps2, 30.0);
+        c.positive(&f("psi_filter_hz"), self.psi_filter_hz, FILTER_HZ_MAX);
+        c.positive(&f("tilt_fusion_hz"), self.tilt_fusion_hz, FILTER_HZ_MAX);
+        c.positive(&f("rate_filter_hz"), self.rate_filter_hz, FILTER_HZ_MAX);
+        c.positive(&f("speed_filter_hz"), self.speed_filter_hz, FILTER_HZ_MAX);
         c.within(
             &f("stability_threshold"),
             self.stability_threshold,
@@ -209,27 +213,42 @@ impl ControlParams {
             0.99,
         );
         c.within(&f("accel_zmp_fraction"), self.accel_zmp_fraction, 0.05, 1.0);
-        c.positive(&f("margin_update_hz"), self.margin_update_hz);
-        c.non_negative(&f("margin_bias_hz"), self.margin_bias_hz);
+        c.within(
+            &f("margin_zmp_fraction"),
+            self.margin_zmp_fraction,
+            0.05,
+            1.0,
+        );
+        c.positive(&f("max_inclination_jerk"), self.max_inclination_jerk, 1e5);
+        c.positive(&f("margin_update_hz"), self.margin_update_hz, FILTER_HZ_MAX);
+        c.non_negative(&f("margin_bias_hz"), self.margin_bias_hz, FILTER_HZ_MAX);
         c.within(
             &f("torso_static_range_deg"),
             self.torso_static_range_deg,
             0.0,
             90.0,
         );
-        c.positive(&f("rate_command_band"), self.rate_command_band);
-        c.positive(&f("inclination_slew_rate"), self.inclination_slew_rate);
-        c.non_negative(&f("kp_inclination"), self.kp_inclination);
-        c.non_negative(&f("kd_inclination"), self.kd_inclination);
+        c.positive(&f("rate_command_band"), self.rate_command_band, 20.0);
+        c.positive(
+            &f("inclination_slew_rate"),
+            self.inclination_slew_rate,
+            20.0,
+        );
+        c.non_negative(&f("kp_inclination"), self.kp_inclination, 1e4);
+        c.non_negative(&f("kd_inclination"), self.kd_inclination, 1e3);
         c.within(&f("brake_fraction"), self.brake_fraction, 0.01, 1.0);
-        c.positive(&f("max_inclination_accel"), self.max_inclination_accel);
+        c.positive(&f("max_inclination_accel"), self.max_inclination_accel, 1e4);
         c.within(&f("servo_lead_s"), self.servo_lead_s, 0.0, 0.1);
-        c.non_negative(&f("zmp_observer_hz"), self.zmp_observer_hz);
-        c.non_negative(&f("kp_stance"), self.kp_stance);
-        c.non_negative(&f("kp_torso"), self.kp_torso);
-        c.non_negative(&f("kd_torso"), self.kd_torso);
-        c.positive(&f("torso_accel_limit"), self.torso_accel_limit);
-        c.non_negative(&f("torso_stabilizing_accel"), self.torso_stabilizing_accel);
+        c.non_negative(&f("zmp_observer_hz"), self.zmp_observer_hz, FILTER_HZ_MAX);
+        c.non_negative(&f("kp_stance"), self.kp_stance, 1e3);
+        c.non_negative(&f("kp_torso"), self.kp_torso, 1e5);
+        c.non_negative(&f("kd_torso"), self.kd_torso, 1e4);
+        c.positive(&f("torso_accel_limit"), self.torso_accel_limit, 1e4);
+        c.non_negative(
+            &f("torso_stabilizing_accel"),
+            self.torso_stabilizing_accel,
+            1e4,
+        );
         c.within(
             &f("torso_recover_fraction"),
             self.torso_recover_fraction,
@@ -238,14 +257,18 @@ impl ControlParams {
         );
         c.within(&f("stabilizing_gain"), self.stabilizing_gain, 0.0, 10.0);
         c.within(&f("torso_zmp_fraction"), self.torso_zmp_fraction, 0.05, 1.0);
-        c.positive(&f("force_filter_hz"), self.force_filter_hz);
+        c.positive(&f("force_filter_hz"), self.force_filter_hz, FILTER_HZ_MAX);
         c.within(&f("level_gain"), self.level_gain, 0.0, 1.0);
-        c.positive(&f("level_cutoff_hz"), self.level_cutoff_hz);
+        c.positive(&f("level_cutoff_hz"), self.level_cutoff_hz, FILTER_HZ_MAX);
         c.within(&f("level_min_load"), self.level_min_load, 0.0, 0.5);
-        c.non_negative(&f("level_rate_limit"), self.level_rate_limit);
-        c.non_negative(&f("compliance_gain"), self.compliance_gain);
-        c.non_negative(&f("compliance_deadzone_n"), self.compliance_deadzone_n);
-        c.non_negative(&f("compliance_rate_limit"), self.compliance_rate_limit);
+        c.non_negative(&f("level_rate_limit"), self.level_rate_limit, 20.0);
+        c.non_negative(&f("compliance_gain"), self.compliance_gain, 1.0);
+        c.non_negative(&f("compliance_deadzone_n"), self.compliance_deadzone_n, 1e4);
+        c.non_negative(
+            &f("compliance_rate_limit"),
+            self.compliance_rate_limit,
+            20.0,
+        );
         c.within(
             &f("compliance_differential"),
             self.compliance_differential,

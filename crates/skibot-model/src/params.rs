@@ -2,104 +2,7 @@
 //! and the field-naming validation every scenario section uses.
 
 use serde::{Deserialize, Serialize};
-
-/// A parameter that failed validation: names the field (its full path in the scenario file),
-/// the value found and what was expected.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("`{field}` = {value}: {reason}")]
-pub struct FieldError {
-    /// Dotted path of the field in the scenario file, e.g. `robot.torso_mass_kg`.
-    pub field: String,
-    /// The offending value, as written.
-    pub value: String,
-    /// What was expected.
-    pub reason: String,
-}
-
-/// Collects validation errors under a dotted path prefix.
-#[derive(Debug, Default)]
-pub struct Checker {
-    errors: Vec<FieldError>,
-}
-
-impl Checker {
-    /// A new, empty checker.
-    pub fn new() -> Self {
-        Self::default()
-    }
-    /// Records an error for `field` (full dotted path).
-    pub fn fail(&mut self, field: &str, value: impl std::fmt::Display, reason: &str) {
-        self.errors.push(FieldError {
-            field: field.to_string(),
-            value: value.to_string(),
-            reason: reason.to_string(),
-        });
-    }
-    /// `value` must be a finite number.
-    pub fn finite(&mut self, field: &str, value: f64) -> bool {
-        if value.is_finite() {
-            true
-        } else {
-            self.fail(field, value, "must be a finite number");
-            false
-        }
-    }
-    /// `value` must be finite, strictly positive and a physical magnitude (within
-    /// [`MAGNITUDE`]: no length, mass, gain, stiffness or time of this robot and its slope is
-    /// nearer zero or larger, and beyond them the arithmetic over- or underflows).
-    pub fn positive(&mut self, field: &str, value: f64) {
-        if self.finite(field, value) {
-            if value <= 0.0 {
-                self.fail(field, value, "must be greater than 0");
-            } else if !(MAGNITUDE[0]..=MAGNITUDE[1]).contains(&value) {
-                self.fail(
-                    field,
-                    format!("{value:e}"),
-                    &format!(
-                        "must be between {:e} and {:e} (a physical magnitude)",
-                        MAGNITUDE[0], MAGNITUDE[1]
-                    ),
-                );
-            }
-        }
-    }
-    /// `value` must be finite, not negative, and 0 or a physical magnitude (see
-    /// [`Checker::positive`]).
-    pub fn non_negative(&mut self, field: &str, value: f64) {
-        if self.finite(field, value) {
-            if value < 0.0 {
-                self.fail(field, value, "must not be negative");
-            } else if value != 0.0 && !(MAGNITUDE[0]..=MAGNITUDE[1]).contains(&value) {
-                self.fail(
-                    field,
-                    format!("{value:e}"),
-                    &format!(
-                        "must be 0 or between {:e} and {:e} (a physical magnitude)",
-                        MAGNITUDE[0], MAGNITUDE[1]
-                    ),
-                );
-            }
-        }
-    }
-    /// `value` must be finite and within `[lo, hi]`.
-    pub fn within(&mut self, field: &str, value: f64, lo: f64, hi: f64) {
-        if self.finite(field, value) && !(lo..=hi).contains(&value) {
-            self.fail(field, num(value), &format!("must be between {lo} and {hi}"));
-        }
-    }
-    /// The errors found so far.
-    pub fn errors(&self) -> &[FieldError] {
-        &self.errors
-    }
-    /// Consumes the checker: `Ok` when nothing failed.
-    pub fn finish(self) -> Result<(), Vec<FieldError>> {
-        if self.errors.is_empty() {
-            Ok(())
-        } else {
-            Err(self.errors)
-        }
-    }
-}
+pub use skibot_check::{bound, Checker, FieldError, SMALLEST};
 
 /// The robot's mechanical parameters (paper section 2; docs/model.md, The robot).
 ///
@@ -195,18 +98,18 @@ impl RobotParams {
     /// Validates every field, naming it under `prefix`.
     pub fn check(&self, prefix: &str, c: &mut Checker) {
         let f = |n: &str| format!("{prefix}.{n}");
-        c.positive(&f("ski_distance_m"), self.ski_distance_m);
-        c.positive(&f("leg_segment_m"), self.leg_segment_m);
-        c.positive(&f("pelvis_mass_kg"), self.pelvis_mass_kg);
-        c.positive(&f("pelvis_inertia_kgm2"), self.pelvis_inertia_kgm2);
-        c.non_negative(&f("leg_mass_kg"), self.leg_mass_kg);
-        c.positive(&f("ski_mass_kg"), self.ski_mass_kg);
-        c.positive(&f("ski_inertia_kgm2"), self.ski_inertia_kgm2);
-        c.non_negative(&f("ski_com_height_m"), self.ski_com_height_m);
-        c.positive(&f("torso_mass_kg"), self.torso_mass_kg);
-        c.positive(&f("torso_com_m"), self.torso_com_m);
-        c.positive(&f("torso_length_m"), self.torso_length_m);
-        c.positive(&f("torso_inertia_kgm2"), self.torso_inertia_kgm2);
+        c.positive(&f("ski_distance_m"), self.ski_distance_m, 3.0);
+        c.positive(&f("leg_segment_m"), self.leg_segment_m, 2.0);
+        c.positive(&f("pelvis_mass_kg"), self.pelvis_mass_kg, 500.0);
+        c.positive(&f("pelvis_inertia_kgm2"), self.pelvis_inertia_kgm2, 100.0);
+        c.non_negative(&f("leg_mass_kg"), self.leg_mass_kg, 200.0);
+        c.positive(&f("ski_mass_kg"), self.ski_mass_kg, 200.0);
+        c.positive(&f("ski_inertia_kgm2"), self.ski_inertia_kgm2, 10.0);
+        c.non_negative(&f("ski_com_height_m"), self.ski_com_height_m, 1.0);
+        c.positive(&f("torso_mass_kg"), self.torso_mass_kg, 1000.0);
+        c.positive(&f("torso_com_m"), self.torso_com_m, 3.0);
+        c.positive(&f("torso_length_m"), self.torso_length_m, 5.0);
+        c.positive(&f("torso_inertia_kgm2"), self.torso_inertia_kgm2, 500.0);
         c.within(&f("knee_min_deg"), self.knee_min_deg, 1.0, 89.0);
         c.within(&f("knee_max_deg"), self.knee_max_deg, 1.0, 89.0);
         if self.knee_min_deg.is_finite()
@@ -239,13 +142,13 @@ impl RobotParams {
             );
         }
         for (i, v) in self.limit_stiffness.iter().enumerate() {
-            c.positive(&format!("{prefix}.limit_stiffness[{i}]"), *v);
+            c.positive(&format!("{prefix}.limit_stiffness[{i}]"), *v, 1e7);
         }
         for (i, v) in self.limit_damping.iter().enumerate() {
-            c.non_negative(&format!("{prefix}.limit_damping[{i}]"), *v);
+            c.non_negative(&format!("{prefix}.limit_damping[{i}]"), *v, 1e7);
         }
         for (i, v) in self.joint_damping.iter().enumerate() {
-            c.non_negative(&format!("{prefix}.joint_damping[{i}]"), *v);
+            c.non_negative(&format!("{prefix}.joint_damping[{i}]"), *v, 1e4);
         }
     }
 }
@@ -281,8 +184,12 @@ impl Default for SkiParams {
 impl SkiParams {
     /// Validates every field, naming it under `prefix`.
     pub fn check(&self, prefix: &str, c: &mut Checker) {
-        c.positive(&format!("{prefix}.length_m"), self.length_m);
-        c.positive(&format!("{prefix}.sidecut_radius_m"), self.sidecut_radius_m);
+        c.positive(&format!("{prefix}.length_m"), self.length_m, 5.0);
+        c.positive(
+            &format!("{prefix}.sidecut_radius_m"),
+            self.sidecut_radius_m,
+            1000.0,
+        );
         if self.length_m.is_finite()
             && self.sidecut_radius_m.is_finite()
             && self.sidecut_radius_m < self.length_m / 2.0
@@ -385,16 +292,26 @@ impl MotorParams {
     }
     /// Validates every field, naming it under `prefix`.
     pub fn check(&self, prefix: &str, c: &mut Checker) {
-        c.positive(&format!("{prefix}.max_torque_nm"), self.max_torque_nm);
-        c.positive(&format!("{prefix}.gear_ratio"), self.gear_ratio);
+        c.positive(
+            &format!("{prefix}.max_torque_nm"),
+            self.max_torque_nm,
+            100.0,
+        );
+        c.positive(&format!("{prefix}.gear_ratio"), self.gear_ratio, 1e4);
         c.positive(
             &format!("{prefix}.no_load_speed_rpm"),
             self.no_load_speed_rpm,
+            1e5,
         );
-        c.positive(&format!("{prefix}.stall_torque_nm"), self.stall_torque_nm);
+        c.positive(
+            &format!("{prefix}.stall_torque_nm"),
+            self.stall_torque_nm,
+            100.0,
+        );
         c.non_negative(
             &format!("{prefix}.rotor_inertia_gcm2"),
             self.rotor_inertia_gcm2,
+            1e5,
         );
         c.within(
             &format!("{prefix}.gear_efficiency"),
@@ -402,8 +319,8 @@ impl MotorParams {
             0.01,
             1.0,
         );
-        c.non_negative(&format!("{prefix}.servo_kp"), self.servo_kp);
-        c.non_negative(&format!("{prefix}.servo_ki"), self.servo_ki);
+        c.non_negative(&format!("{prefix}.servo_kp"), self.servo_kp, 100.0);
+        c.non_negative(&format!("{prefix}.servo_ki"), self.servo_ki, 1e4);
     }
 }
 
@@ -493,40 +410,5 @@ impl Mismatch {
         let mut m = motor.clone();
         m.rotor_inertia_gcm2 *= self.rotor_inertia_scale;
         (r, s, m)
-    }
-}
-
-/// A number as a user reads it: plain for everyday magnitudes, in e-notation beyond them.
-fn num(v: f64) -> String {
-    if v != 0.0 && !(1e-4..1e7).contains(&v.abs()) {
-        format!("{v:e}")
-    } else {
-        v.to_string()
-    }
-}
-
-/// The range of a positive parameter's magnitude, SI units.
-pub const MAGNITUDE: [f64; 2] = [1e-9, 1e9];
-
-/// `x` kept within `[lo, hi]` without the panics of `f64::clamp` when the bounds come from
-/// parameters or measurements: bounds that cross give `hi`, a NaN bound is ignored, and a NaN
-/// `x` gives `lo` (or `hi` if `lo` is NaN).
-#[inline]
-pub fn bound(x: f64, lo: f64, hi: f64) -> f64 {
-    x.max(lo).min(hi)
-}
-
-#[cfg(test)]
-mod bound_tests {
-    use super::bound;
-
-    #[test]
-    fn bound_never_panics_and_agrees_with_clamp_when_clamp_would_not_panic() {
-        assert_eq!(bound(3.0, 0.5, 0.4), 0.4);
-        assert_eq!(bound(f64::NAN, -1.0, 1.0), -1.0);
-        assert_eq!(bound(0.3, f64::NAN, 1.0), 0.3);
-        for (x, lo, hi) in [(2.0, -1.0, 1.0), (-2.0, -1.0, 1.0), (0.2, -1.0, 1.0)] {
-            assert_eq!(bound(x, lo, hi), x.clamp(lo, hi));
-        }
     }
 }

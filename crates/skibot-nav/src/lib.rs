@@ -129,17 +129,29 @@ impl NavParams {
             0.0,
             170.0,
         );
-        c.non_negative(&format!("{prefix}.clearance_m"), self.clearance_m);
+        c.non_negative(&format!("{prefix}.clearance_m"), self.clearance_m, 20.0);
         c.within(
             &format!("{prefix}.radius_factor"),
             self.radius_factor,
             1.0,
             10.0,
         );
-        c.positive(&format!("{prefix}.association_m"), self.association_m);
-        c.positive(&format!("{prefix}.lost_distance_m"), self.lost_distance_m);
-        c.positive(&format!("{prefix}.fence_width_m"), self.fence_width_m);
-        c.positive(&format!("{prefix}.stance_height_m"), self.stance_height_m);
+        c.positive(
+            &format!("{prefix}.association_m"),
+            self.association_m,
+            100.0,
+        );
+        c.positive(
+            &format!("{prefix}.lost_distance_m"),
+            self.lost_distance_m,
+            500.0,
+        );
+        c.positive(&format!("{prefix}.fence_width_m"), self.fence_width_m, 10.0);
+        c.positive(
+            &format!("{prefix}.stance_height_m"),
+            self.stance_height_m,
+            2.0,
+        );
         c.within(
             &format!("{prefix}.turn_exit_fraction"),
             self.turn_exit_fraction,
@@ -149,10 +161,12 @@ impl NavParams {
         c.non_negative(
             &format!("{prefix}.circle_gain_distance"),
             self.circle_gain_distance,
+            100.0,
         );
         c.non_negative(
             &format!("{prefix}.circle_gain_heading"),
             self.circle_gain_heading,
+            100.0,
         );
         c.within(
             &format!("{prefix}.max_edging_deg"),
@@ -160,7 +174,11 @@ impl NavParams {
             1.0,
             89.0,
         );
-        c.non_negative(&format!("{prefix}.line_clearance_m"), self.line_clearance_m);
+        c.non_negative(
+            &format!("{prefix}.line_clearance_m"),
+            self.line_clearance_m,
+            20.0,
+        );
         c.within(&format!("{prefix}.preview_s"), self.preview_s, 0.0, 5.0);
         c.within(
             &format!("{prefix}.lookahead_s"),
@@ -173,6 +191,12 @@ impl NavParams {
             self.heading_search_step_deg,
             0.1,
             30.0,
+        );
+        c.count(
+            &format!("{prefix}.min_sightings"),
+            u64::from(self.min_sightings),
+            1,
+            1000,
         );
         if self.heading_search_steps > 30 {
             c.fail(

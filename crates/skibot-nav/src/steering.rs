@@ -54,7 +54,7 @@ impl SteeringParams {
             ("c3", self.c3),
             ("c4", self.c4),
         ] {
-            c.non_negative(&format!("{prefix}.{n}"), v);
+            c.non_negative(&format!("{prefix}.{n}"), v, 1e4);
         }
     }
 

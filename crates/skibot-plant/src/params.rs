@@ -32,8 +32,12 @@ impl SnowParams {
     /// Validates every field, naming it under `prefix`.
     pub fn check(&self, prefix: &str, c: &mut Checker) {
         c.within(&format!("{prefix}.friction"), self.friction, 0.0, 1.0);
-        c.non_negative(&format!("{prefix}.air_density_kgm3"), self.air_density_kgm3);
-        c.non_negative(&format!("{prefix}.drag_area_m2"), self.drag_area_m2);
+        c.non_negative(
+            &format!("{prefix}.air_density_kgm3"),
+            self.air_density_kgm3,
+            10.0,
+        );
+        c.non_negative(&format!("{prefix}.drag_area_m2"), self.drag_area_m2, 10.0);
         c.within(
             &format!("{prefix}.gravity_mps2"),
             self.gravity_mps2,
@@ -102,8 +106,8 @@ impl Default for ContactParams {
 impl ContactParams {
     /// Validates every field, naming it under `prefix`.
     pub fn check(&self, prefix: &str, c: &mut Checker) {
-        c.positive(&format!("{prefix}.stiffness_npm"), self.stiffness_npm);
-        c.non_negative(&format!("{prefix}.damping_nspm"), self.damping_nspm);
+        c.positive(&format!("{prefix}.stiffness_npm"), self.stiffness_npm, 1e7);
+        c.non_negative(&format!("{prefix}.damping_nspm"), self.damping_nspm, 1e7);
         c.within(
             &format!("{prefix}.lateral_friction"),
             self.lateral_friction,
@@ -113,10 +117,12 @@ impl ContactParams {
         c.positive(
             &format!("{prefix}.lateral_stiffness_npm"),
             self.lateral_stiffness_npm,
+            1e7,
         );
         c.non_negative(
             &format!("{prefix}.lateral_damping_nspm"),
             self.lateral_damping_nspm,
+            1e7,
         );
         c.within(
             &format!("{prefix}.fall_tip_deg"),
@@ -159,7 +165,11 @@ impl Default for InitialPose {
 impl InitialPose {
     /// Validates every field, naming it under `prefix`.
     pub fn check(&self, prefix: &str, c: &mut Checker) {
-        c.positive(&format!("{prefix}.stance_height_m"), self.stance_height_m);
+        c.positive(
+            &format!("{prefix}.stance_height_m"),
+            self.stance_height_m,
+            2.0,
+        );
         c.within(
             &format!("{prefix}.inclination_deg"),
             self.inclination_deg,

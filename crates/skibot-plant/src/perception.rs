@@ -57,18 +57,21 @@ impl PerceptionParams {
     /// Validates every field, naming it under `prefix`.
     pub fn check(&self, prefix: &str, c: &mut Checker) {
         c.within(&format!("{prefix}.fov_deg"), self.fov_deg, 1.0, 179.0);
-        c.positive(&format!("{prefix}.range_m"), self.range_m);
+        c.positive(&format!("{prefix}.range_m"), self.range_m, 1000.0);
         c.non_negative(
             &format!("{prefix}.bearing_noise_rad"),
             self.bearing_noise_rad,
+            std::f64::consts::PI,
         );
         c.non_negative(
             &format!("{prefix}.bearing_noise_per_m"),
             self.bearing_noise_per_m,
+            1.0,
         );
         c.non_negative(
             &format!("{prefix}.distance_noise_per_m"),
             self.distance_noise_per_m,
+            1.0,
         );
         c.within(&format!("{prefix}.dropout"), self.dropout, 0.0, 1.0);
     }

@@ -67,17 +67,25 @@ impl SensorParams {
     /// read at.
     pub fn check(&self, prefix: &str, control_hz: f64, c: &mut Checker) {
         let f = |n: &str| format!("{prefix}.{n}");
-        c.positive(&f("encoder_counts_per_rev"), self.encoder_counts_per_rev);
-        c.non_negative(&f("gyro_noise_rad_s"), self.gyro_noise_rad_s);
-        c.non_negative(&f("gyro_bias_rad_s"), self.gyro_bias_rad_s);
-        c.non_negative(&f("gyro_bias_walk"), self.gyro_bias_walk);
-        c.non_negative(&f("inclination_noise_rad"), self.inclination_noise_rad);
-        c.non_negative(&f("inclination_drift"), self.inclination_drift);
-        c.non_negative(&f("force_noise_n"), self.force_noise_n);
-        c.non_negative(&f("force_spike_rate_hz"), self.force_spike_rate_hz);
-        c.non_negative(&f("force_spike_n"), self.force_spike_n);
-        c.positive(&f("gps_rate_hz"), self.gps_rate_hz);
-        c.non_negative(&f("gps_noise_mps"), self.gps_noise_mps);
+        c.positive(
+            &f("encoder_counts_per_rev"),
+            self.encoder_counts_per_rev,
+            1e7,
+        );
+        c.non_negative(&f("gyro_noise_rad_s"), self.gyro_noise_rad_s, 10.0);
+        c.non_negative(&f("gyro_bias_rad_s"), self.gyro_bias_rad_s, 10.0);
+        c.non_negative(&f("gyro_bias_walk"), self.gyro_bias_walk, 10.0);
+        c.non_negative(
+            &f("inclination_noise_rad"),
+            self.inclination_noise_rad,
+            std::f64::consts::PI,
+        );
+        c.non_negative(&f("inclination_drift"), self.inclination_drift, 1.0);
+        c.non_negative(&f("force_noise_n"), self.force_noise_n, 1e4);
+        c.non_negative(&f("force_spike_rate_hz"), self.force_spike_rate_hz, 1000.0);
+        c.non_negative(&f("force_spike_n"), self.force_spike_n, 1e5);
+        c.positive(&f("gps_rate_hz"), self.gps_rate_hz, 1000.0);
+        c.non_negative(&f("gps_noise_mps"), self.gps_noise_mps, 100.0);
         if self.gps_rate_hz.is_finite() && self.gps_rate_hz > control_hz {
             c.fail(
                 &f("gps_rate_hz"),

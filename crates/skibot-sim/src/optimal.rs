@@ -440,8 +440,16 @@ impl Default for OptimalParams {
 impl OptimalParams {
     /// Validates every field, naming it under `prefix`.
     pub fn check(&self, prefix: &str, c: &mut skibot_model::Checker) {
-        c.non_negative(&format!("{prefix}.min_clearance_m"), self.min_clearance_m);
-        c.positive(&format!("{prefix}.lateral_step_m"), self.lateral_step_m);
+        c.non_negative(
+            &format!("{prefix}.min_clearance_m"),
+            self.min_clearance_m,
+            20.0,
+        );
+        c.positive(
+            &format!("{prefix}.lateral_step_m"),
+            self.lateral_step_m,
+            20.0,
+        );
         c.within(
             &format!("{prefix}.heading_step_deg"),
             self.heading_step_deg,

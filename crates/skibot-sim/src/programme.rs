@@ -85,7 +85,11 @@ impl Default for Programme {
 impl Programme {
     /// Validates every field, naming it under `prefix`.
     pub fn check(&self, prefix: &str, c: &mut Checker) {
-        c.positive(&format!("{prefix}.stance_height_m"), self.stance_height_m);
+        c.positive(
+            &format!("{prefix}.stance_height_m"),
+            self.stance_height_m,
+            2.0,
+        );
         if self.segments.is_empty() {
             c.fail(
                 &format!("{prefix}.segments"),
@@ -93,9 +97,15 @@ impl Programme {
                 "needs at least one segment",
             );
         }
+        c.count(
+            &format!("{prefix}.repeat_from"),
+            self.repeat_from as u64,
+            0,
+            1000,
+        );
         for (i, s) in self.segments.iter().enumerate() {
-            c.positive(&format!("{prefix}.segments[{i}].length"), s.length);
-            c.non_negative(&format!("{prefix}.segments[{i}].radius_m"), s.radius_m);
+            c.positive(&format!("{prefix}.segments[{i}].length"), s.length, 1e4);
+            c.non_negative(&format!("{prefix}.segments[{i}].radius_m"), s.radius_m, 1e4);
         }
     }
 

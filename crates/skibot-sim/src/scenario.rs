@@ -426,6 +426,16 @@ impl Scenario {
     /// gates listed, from the seed), then validated, with the terrain built on the way. `check`
     /// and `run` both go through it, so what `check` accepts `run` runs.
     pub fn prepare(mut self, dir: &Path, path: &str) -> Result<Prepared, ScenarioError> {
+        if self.course.generator.is_some() {
+            // what the generator replaces is checked as given first
+            let mut c = Checker::new();
+            self.course.check_given("course", &mut c);
+            self.terrain.check("terrain", &mut c);
+            c.finish().map_err(|errors| ScenarioError::Invalid {
+                path: path.to_string(),
+                errors,
+            })?;
+        }
         self.resolve();
         let terrain = self.validate(dir, path)?;
         Ok(Prepared {
@@ -494,9 +504,7 @@ impl Scenario {
                 "must be between 1 and 1000",
             );
         }
-        if self.sim.log_every == 0 {
-            c.fail("sim.log_every", self.sim.log_every, "must be at least 1");
-        }
+        c.count("sim.log_every", self.sim.log_every as u64, 1, 1_000_000);
         self.programme.check("programme", &mut c);
         self.navigation.check("navigation", &mut c);
         self.optimal.check("optimal", &mut c);

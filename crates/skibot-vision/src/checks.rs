@@ -24,7 +24,7 @@ impl Light {
     pub fn check(&self, c: &mut Checker) {
         let l = self;
         c.within("light.sun_elevation_deg", l.sun_elevation_deg, -90.0, 90.0);
-        c.finite("light.sun_azimuth_deg", l.sun_azimuth_deg);
+        c.within("light.sun_azimuth_deg", l.sun_azimuth_deg, -360.0, 360.0);
         c.within("light.overcast", l.overcast, 0.0, 1.0);
         c.within("light.exposure", l.exposure, 0.0, 10.0);
         c.within("light.noise", l.noise, 0.0, crate::render::MAX_NOISE);
@@ -56,11 +56,10 @@ impl DetectorParams {
         c.within("detector.red_max_orange", d.red_max_orange, -1.0, 1.0);
         c.within("detector.min_fill", d.min_fill, 0.0, 1.0);
         c.within("detector.min_contrast", d.min_contrast, 0.0, 2.0);
-        if d.min_pixels == 0 {
-            c.fail("detector.min_pixels", d.min_pixels, "must be at least 1");
-        }
-        c.positive("detector.aspect[0]", d.aspect[0]);
-        c.positive("detector.aspect[1]", d.aspect[1]);
+        // at most a whole frame of the largest camera
+        c.count("detector.min_pixels", d.min_pixels as u64, 1, 4096 * 4096);
+        c.positive("detector.aspect[0]", d.aspect[0], 100.0);
+        c.positive("detector.aspect[1]", d.aspect[1], 100.0);
         if d.aspect[0] > d.aspect[1] {
             c.fail(
                 "detector.aspect",
@@ -68,8 +67,8 @@ impl DetectorParams {
                 "must be [min, max]",
             );
         }
-        c.positive("detector.fence[0]", d.fence[0]);
-        c.positive("detector.fence[1]", d.fence[1]);
+        c.positive("detector.fence[0]", d.fence[0], 10.0);
+        c.positive("detector.fence[1]", d.fence[1], 10.0);
         c.within("detector.width_correction", d.width_correction, 0.1, 10.0);
         c.within("detector.yaw_deg", d.yaw_deg, 0.0, 89.0);
     }
@@ -81,12 +80,19 @@ impl TrackerParams {
         let t = self;
         c.within("tracker.gain_growing", t.gain_growing, 0.0, 1.0);
         c.within("tracker.gain_shrinking", t.gain_shrinking, 0.0, 1.0);
-        c.positive("tracker.match_bearing_deg", t.match_bearing_deg);
-        c.positive("tracker.match_distance_fraction", t.match_distance_fraction);
-        if t.lost_after_frames == 0 {
-            c.fail("tracker.lost_after_frames", 0, "must be at least 1");
-        }
-        c.positive("tracker.max_distance_m", t.max_distance_m);
+        c.positive("tracker.match_bearing_deg", t.match_bearing_deg, 180.0);
+        c.positive(
+            "tracker.match_distance_fraction",
+            t.match_distance_fraction,
+            10.0,
+        );
+        c.count(
+            "tracker.lost_after_frames",
+            u64::from(t.lost_after_frames),
+            1,
+            10_000,
+        );
+        c.positive("tracker.max_distance_m", t.max_distance_m, 1000.0);
     }
 }
 
@@ -95,15 +101,17 @@ impl RenderParams {
     pub fn check(&self, c: &mut Checker) {
         let r = self;
         c.within("render.ground_cell_m", r.ground_cell_m, 0.01, 10.0);
+        c.count("render.keep_every", r.keep_every, 0, 1_000_000);
+        c.count("render.chase_every", r.chase_every, 0, 1_000_000);
         c.within(
             "render.surface_tolerance_px",
             r.surface_tolerance_px,
             0.05,
             10.0,
         );
-        c.positive("render.tree_spacing_m", r.tree_spacing_m);
+        c.positive("render.tree_spacing_m", r.tree_spacing_m, 1000.0);
         c.within("render.markers_per_m", r.markers_per_m, 0.0, 10.0);
-        c.positive("render.chase_distance_m", r.chase_distance_m);
-        c.positive("render.chase_height_m", r.chase_height_m);
+        c.positive("render.chase_distance_m", r.chase_distance_m, 100.0);
+        c.positive("render.chase_height_m", r.chase_height_m, 100.0);
     }
 }

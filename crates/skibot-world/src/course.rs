@@ -91,7 +91,7 @@ impl CourseGenerator {
         }
         for (n, r) in [("spacing_m", self.spacing_m), ("offset_m", self.offset_m)] {
             for (i, v) in r.iter().enumerate() {
-                c.non_negative(&format!("{prefix}.{n}[{i}]"), *v);
+                c.non_negative(&format!("{prefix}.{n}[{i}]"), *v, 1000.0);
             }
             if r[0] > r[1] {
                 c.fail(
@@ -101,8 +101,8 @@ impl CourseGenerator {
                 );
             }
         }
-        c.positive(&format!("{prefix}.spacing_m[0]"), self.spacing_m[0]);
-        c.positive(&format!("{prefix}.first_m"), self.first_m);
+        c.positive(&format!("{prefix}.spacing_m[0]"), self.spacing_m[0], 1000.0);
+        c.positive(&format!("{prefix}.first_m"), self.first_m, 2e4);
     }
 
     /// The gates for `seed`, starting below `start_x`, with blue fences on the right of the fall
@@ -178,19 +178,28 @@ impl Default for CourseParams {
 }
 
 impl CourseParams {
-    /// Validates the course against the terrain it runs on.
-    pub fn check(&self, prefix: &str, terrain: Option<&Terrain>, c: &mut Checker) {
+    /// Validates what a generator builds the course from (its own fields, the start and the
+    /// finish as given), before it replaces the gates and the finish: a generator's typo is
+    /// named as the generator's field, not as the gates it would have made.
+    pub fn check_given(&self, prefix: &str, c: &mut Checker) {
         let f = |n: &str| format!("{prefix}.{n}");
-        c.finite(&f("start_x_m"), self.start_x_m);
-        c.finite(&f("start_y_m"), self.start_y_m);
-        c.within(&f("start_heading_deg"), self.start_heading_deg, -89.0, 89.0);
-        c.within(&f("start_speed_mps"), self.start_speed_mps, 0.0, 30.0);
-        c.finite(&f("finish_x_m"), self.finish_x_m);
-        c.positive(&f("gate_width_m"), self.gate_width_m);
-        c.positive(&f("gate_height_m"), self.gate_height_m);
+        // on the slope, whose length is at most 20 km (terrain.length_m)
+        c.within(&f("start_x_m"), self.start_x_m, 0.0, 2e4);
+        c.within(&f("start_y_m"), self.start_y_m, -1e4, 1e4);
+        c.within(&f("finish_x_m"), self.finish_x_m, 0.0, 2e4);
         if let Some(g) = &self.generator {
             g.check(&f("generator"), c);
         }
+    }
+
+    /// Validates the course against the terrain it runs on.
+    pub fn check(&self, prefix: &str, terrain: Option<&Terrain>, c: &mut Checker) {
+        let f = |n: &str| format!("{prefix}.{n}");
+        self.check_given(prefix, c);
+        c.within(&f("start_heading_deg"), self.start_heading_deg, -89.0, 89.0);
+        c.within(&f("start_speed_mps"), self.start_speed_mps, 0.0, 30.0);
+        c.positive(&f("gate_width_m"), self.gate_width_m, 10.0);
+        c.positive(&f("gate_height_m"), self.gate_height_m, 10.0);
         if self.finish_x_m <= self.start_x_m {
             c.fail(
                 &f("finish_x_m"),
@@ -219,8 +228,9 @@ impl CourseParams {
             if let Some(t) = terrain {
                 if !t.contains(g.x_m, g.y_m) {
                     let e = t.extent;
+                    let off_x = !t.contains(g.x_m, 0.0);
                     c.fail(
-                        &format!("{prefix}.gates[{i}]"),
+                        if off_x { &gx } else { &gy },
                         format!("({}, {})", g.x_m, g.y_m),
                         &format!(
                             "gate is off the slope (x in [{}, {}], y in [{}, {}])",
@@ -232,8 +242,9 @@ impl CourseParams {
         }
         if let Some(t) = terrain {
             if self.start_x_m.is_finite() && !t.contains(self.start_x_m, self.start_y_m) {
+                let off_x = !t.contains(self.start_x_m, 0.0);
                 c.fail(
-                    &f("start_x_m"),
+                    &f(if off_x { "start_x_m" } else { "start_y_m" }),
                     format!("({}, {})", self.start_x_m, self.start_y_m),
                     "start is off the slope",
                 );

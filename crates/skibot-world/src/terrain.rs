@@ -54,21 +54,29 @@ impl TerrainParams {
     pub fn check(&self, prefix: &str, c: &mut Checker) {
         let f = |n: &str| format!("{prefix}.{n}");
         c.within(&f("slope_deg"), self.slope_deg, -45.0, 45.0);
-        c.positive(&f("length_m"), self.length_m);
-        c.positive(&f("width_m"), self.width_m);
+        c.positive(&f("length_m"), self.length_m, 2e4);
+        c.positive(&f("width_m"), self.width_m, 2e4);
         // a ski run is at most a few kilometres long and its bumps a few decimetres high
         c.within(&f("length_m"), self.length_m, 0.0, 20_000.0);
         c.within(&f("width_m"), self.width_m, 0.0, 20_000.0);
         c.within(&f("bumps_rms_m"), self.bumps_rms_m, 0.0, 2.0);
-        c.positive(&f("bumps_min_wavelength_m"), self.bumps_min_wavelength_m);
-        c.positive(&f("bumps_max_wavelength_m"), self.bumps_max_wavelength_m);
+        c.positive(
+            &f("bumps_min_wavelength_m"),
+            self.bumps_min_wavelength_m,
+            1000.0,
+        );
+        c.positive(
+            &f("bumps_max_wavelength_m"),
+            self.bumps_max_wavelength_m,
+            1000.0,
+        );
         c.within(
             &f("bumps_max_wavelength_m"),
             self.bumps_max_wavelength_m,
             0.0,
             1000.0,
         );
-        c.positive(&f("bumps_cell_m"), self.bumps_cell_m);
+        c.positive(&f("bumps_cell_m"), self.bumps_cell_m, 10.0);
         if self.bumps_max_wavelength_m < self.bumps_min_wavelength_m {
             c.fail(
                 &f("bumps_max_wavelength_m"),
