@@ -127,6 +127,35 @@ impl Checker {
     }
 }
 
+/// Reads at most `max_bytes` of the file at `path`: a file larger than that (or a device that
+/// never ends, such as `/dev/zero`) is refused with an error that says the bound, before it
+/// fills the memory. Every file a user names (scenario, elevation grid, key, image, image set,
+/// log) is read through this, with the bound its reader documents.
+pub fn read_bounded(path: &std::path::Path, max_bytes: u64) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)?
+        .take(max_bytes.saturating_add(1))
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max_bytes {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("larger than {max_bytes} bytes, the most this file may hold"),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// [`read_bounded`] for a text file: UTF-8 or an error that says it is not.
+pub fn read_text_bounded(path: &std::path::Path, max_bytes: u64) -> std::io::Result<String> {
+    String::from_utf8(read_bounded(path, max_bytes)?).map_err(|_| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            "not a text file (not valid UTF-8)",
+        )
+    })
+}
+
 /// A number as a user reads it: plain for everyday magnitudes, in e-notation beyond them.
 fn num(v: f64) -> String {
     if v != 0.0 && !(1e-4..1e7).contains(&v.abs()) {
@@ -150,6 +179,25 @@ pub fn bound(x: f64, lo: f64, hi: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::{bound, Checker};
+
+    #[test]
+    fn reads_are_bounded() {
+        let dir = std::env::temp_dir().join(format!("skibot-check-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let f = dir.join("ten.txt");
+        std::fs::write(&f, "0123456789").expect("write");
+        assert_eq!(
+            super::read_text_bounded(&f, 10).expect("fits"),
+            "0123456789"
+        );
+        let e = super::read_bounded(&f, 9).expect_err("too large");
+        assert!(e.to_string().contains("larger than 9 bytes"), "{e}");
+        std::fs::write(&f, [0xff, 0xfe]).expect("write");
+        assert!(super::read_text_bounded(&f, 10).is_err());
+        #[cfg(unix)]
+        assert!(super::read_bounded(std::path::Path::new("/dev/zero"), 1 << 20).is_err());
+        std::fs::remove_dir_all(&dir).ok();
+    }
 
     #[test]
     fn ranges_refuse_by_name_on_both_sides() {

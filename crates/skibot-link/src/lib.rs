@@ -167,7 +167,7 @@ impl Key {
         if meta.len() > 4096 {
             return Err(err(format!("{} bytes; a key is at most 4096", meta.len())));
         }
-        let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
+        let bytes = skibot_check::read_bounded(path, 4096).map_err(|e| err(e.to_string()))?;
         let end = bytes
             .iter()
             .rposition(|b| !b.is_ascii_whitespace())

@@ -49,10 +49,12 @@ impl Log {
     /// Reads `log.csv`.
     pub fn read(path: &Path) -> Result<Self, ReportError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ReportError::Io {
-            path: p.clone(),
-            source,
-        })?;
+        // an hour's run logged at every tick is about 2 GB
+        let text =
+            skibot_check::read_text_bounded(path, 4 << 30).map_err(|source| ReportError::Io {
+                path: p.clone(),
+                source,
+            })?;
         let mut lines = text.lines();
         let header = lines.next().ok_or_else(|| ReportError::Log {
             path: p.clone(),

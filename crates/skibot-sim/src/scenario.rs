@@ -386,9 +386,12 @@ impl Scenario {
     /// Reads a scenario file. Does not validate.
     pub fn read(path: &Path) -> Result<Self, ScenarioError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
-            path: p.clone(),
-            source,
+        // a scenario is a few kB; 16 MiB holds any course a generator could list
+        let text = skibot_check::read_text_bounded(path, 16 << 20).map_err(|source| {
+            ScenarioError::Io {
+                path: p.clone(),
+                source,
+            }
         })?;
         Self::from_toml(&text, &p)
     }

@@ -11,6 +11,8 @@ pub const MAX_SIDE: u32 = 8192;
 
 /// Most memory a decoder may take, bytes.
 pub const MAX_ALLOC: u64 = 256 << 20;
+/// The largest image file read, bytes (an 8192 px square PNG or JPEG is well under it).
+pub const MAX_FILE_BYTES: u64 = 256 << 20;
 
 /// Decodes PNG or JPEG bytes into an RGB image.
 pub fn decode(bytes: &[u8]) -> Result<Image, String> {
@@ -32,7 +34,7 @@ pub fn decode(bytes: &[u8]) -> Result<Image, String> {
 
 /// Reads and decodes an image file.
 pub fn read(path: &Path) -> Result<Image, String> {
-    let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+    let bytes = skibot_check::read_bounded(path, MAX_FILE_BYTES).map_err(|e| e.to_string())?;
     decode(&bytes)
 }
 

@@ -364,10 +364,12 @@ impl HeightGrid {
     /// Reads an ESRI ASCII grid file.
     pub fn read_esri_ascii(path: &Path) -> Result<Self, GridError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| GridError::Io {
-            path: p.clone(),
-            source,
-        })?;
+        // 25e6 nodes (the most a grid may have) of up to 20 characters each
+        let text =
+            skibot_check::read_text_bounded(path, 512 << 20).map_err(|source| GridError::Io {
+                path: p.clone(),
+                source,
+            })?;
         Self::parse_esri_ascii(&text, &p)
     }
 

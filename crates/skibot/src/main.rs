@@ -935,7 +935,7 @@ fn read_image(path: &Path) -> std::result::Result<skibot_vision::Image, String> 
 /// `vision eval --images DIR`: the scenario's detector scored on an image set.
 fn eval_set(s: &Scenario, dir: &Path) -> Result<std::result::Result<(), Invalid>> {
     let truth = dir.join("truth.json");
-    let text = match std::fs::read_to_string(&truth) {
+    let text = match skibot_check::read_text_bounded(&truth, 256 << 20) {
         Ok(t) => t,
         Err(e) => return Ok(Err(Invalid(format!("{}: {e}", truth.display())))),
     };

@@ -5,6 +5,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+/// The largest sweep file read (`sweep.toml`, `runs.jsonl`): a million runs of about 1 kB.
+const SWEEP_FILE_MAX: u64 = 2 << 30;
+
 use anyhow::{Context, Result};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -120,7 +123,7 @@ pub(crate) fn sweep(
     let text = base.to_toml();
     let mut done: std::collections::BTreeMap<u64, Row> = Default::default();
     if resume {
-        match std::fs::read_to_string(&scenario_path) {
+        match skibot_check::read_text_bounded(&scenario_path, SWEEP_FILE_MAX) {
             Ok(t) if t == text => {}
             Ok(_) => {
                 return Ok(Err(Invalid(format!(
@@ -135,7 +138,7 @@ pub(crate) fn sweep(
                 ))))
             }
         }
-        if let Ok(j) = std::fs::read_to_string(&journal_path) {
+        if let Ok(j) = skibot_check::read_text_bounded(&journal_path, SWEEP_FILE_MAX) {
             for line in j.lines() {
                 // a line cut by a kill, or a run that was interrupted, is made again
                 if let Ok(r) = serde_json::from_str::<Row>(line) {
@@ -413,7 +416,7 @@ pub(crate) fn merge(dirs: &[PathBuf], out: &Path) -> Result<std::result::Result<
     let mut rows: std::collections::BTreeMap<u64, (Row, String)> = Default::default();
     for d in dirs {
         let toml_path = d.join("sweep.toml");
-        let text = match std::fs::read_to_string(&toml_path) {
+        let text = match skibot_check::read_text_bounded(&toml_path, SWEEP_FILE_MAX) {
             Ok(t) => t,
             Err(e) => {
                 return Ok(Err(Invalid(format!(
@@ -434,7 +437,7 @@ pub(crate) fn merge(dirs: &[PathBuf], out: &Path) -> Result<std::result::Result<
             None => scenario = Some((text, toml_path.clone())),
         }
         let journal = d.join("runs.jsonl");
-        let j = std::fs::read_to_string(&journal)
+        let j = skibot_check::read_text_bounded(&journal, SWEEP_FILE_MAX)
             .with_context(|| format!("reading {}", journal.display()))?;
         for (i, line) in j.lines().enumerate() {
             let r: Row = match serde_json::from_str(line) {

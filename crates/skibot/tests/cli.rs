@@ -136,6 +136,45 @@ fn malformed_toml_and_missing_files_are_errors_not_panics() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/scenario.toml"));
 }
 
+/// A file that never ends (a device) or is far too large is refused with its bound, for every
+/// kind of file a user names, before it fills the memory.
+#[cfg(unix)]
+#[test]
+fn endless_files_are_refused_with_their_bound() {
+    let out = tmp("endless");
+    let o = out.to_str().unwrap();
+    for args in [
+        vec!["run", "/dev/zero", "--quiet", "--out", o],
+        vec!["scenario", "check", "/dev/zero"],
+        vec![
+            "run",
+            "--quiet",
+            "--out",
+            o,
+            "--set",
+            "terrain.elevation_grid=\"/dev/zero\"",
+        ],
+        vec![
+            "run",
+            "--quiet",
+            "--out",
+            o,
+            "--split",
+            "--set",
+            "link.key_file=\"/dev/zero\"",
+        ],
+        vec!["vision", "detect", "/dev/zero"],
+    ] {
+        let r = skibot(&args);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("/dev/zero") && err.contains("larger than"),
+            "{args:?}: {err}"
+        );
+    }
+}
+
 #[test]
 fn the_printed_default_is_complete_and_valid() {
     let o = skibot(&["scenario", "default"]);
