@@ -19,6 +19,31 @@ def test_a_run_from_python_is_the_run_of_its_seed():
     assert c["time_s"] != a["time_s"]
 
 
+def test_a_scenario_given_as_a_dict_is_the_file_it_stands_for():
+    d = {"terrain": {"slope_deg": 8.0}, "course": {"start_speed_mps": 3.0}, "sim": {"duration_s": 8.0}}
+    flat = {"terrain.slope_deg": 8.0, "course.start_speed_mps": 3.0, "sim.duration_s": 8.0}
+    assert skibot.run(d, seed=5) == skibot.run(overrides=flat, seed=5)
+    carving = skibot.run({"preset": "carving", "sim": {"duration_s": 5.0}}, seed=2)
+    assert carving == skibot.run(preset="carving", overrides={"sim.duration_s": 5.0}, seed=2)
+    for bad, field in [
+        ({"terrain": {"slope_degg": 8}}, "slope_degg"),
+        ({"robot": {"torso_mass_kg": 1e8}}, "robot.torso_mass_kg"),
+        ({"robot": 5}, "robot"),
+    ]:
+        try:
+            skibot.Sim(bad)
+        except ValueError as e:
+            assert field in str(e), (field, str(e))
+        else:
+            raise AssertionError(f"{bad} accepted")
+    try:
+        skibot.Sim(42)
+    except TypeError as e:
+        assert "scenario" in str(e)
+    else:
+        raise AssertionError("a number accepted as a scenario")
+
+
 def test_a_builtin_sim_runs_as_run_does():
     s = skibot.Sim(builtin=True)
     assert s.reset(seed=11) is None

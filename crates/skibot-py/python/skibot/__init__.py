@@ -42,17 +42,53 @@ def _overrides(overrides):
     return [(k, toml_value(v)) for k, v in (overrides or {}).items()]
 
 
+def _flatten(table, prefix=""):
+    """A nested scenario dict as {dotted key: value}: tables are walked, lists kept whole."""
+    out = {}
+    for k, v in table.items():
+        if not isinstance(k, str):
+            raise TypeError(f"scenario key {k!r} is not a string")
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and v:
+            out.update(_flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _resolve(scenario, preset, overrides):
+    """(file, preset, overrides as pairs) from a scenario given as a file, a dict or nothing.
+
+    A dict is a scenario file's contents as Python values (`{"terrain": {"slope_deg": 10}}`),
+    over the default or over its own `"preset"`; `overrides` apply after it."""
+    if isinstance(scenario, dict):
+        table = dict(scenario)
+        own = table.pop("preset", None)
+        if own is not None and preset is not None and own != preset:
+            raise ValueError(f"preset given twice: {own!r} in the scenario and {preset!r}")
+        merged = _flatten(table)
+        merged.update(overrides or {})
+        return None, own if own is not None else preset, _overrides(merged)
+    if scenario is not None and not isinstance(scenario, (str, bytes)) and not hasattr(scenario, "__fspath__"):
+        raise TypeError("scenario must be a file path, a dict or None")
+    if scenario is not None and not isinstance(scenario, str):
+        import os
+        scenario = os.fsdecode(scenario)
+    return scenario, preset, _overrides(overrides)
+
+
 class Sim(_Sim):
-    """One scenario (a file, a preset or the default, with `overrides` as {dotted key: value}),
-    run after run. See the module's doc."""
+    """One scenario (a file path, a dict of a scenario file's contents, a preset or the
+    default, with `overrides` as {dotted key: value}), run after run. See the module's doc."""
 
     def __new__(cls, scenario=None, preset=None, overrides=None, builtin=False):
-        return super().__new__(cls, scenario, preset, _overrides(overrides), builtin)
+        return super().__new__(cls, *_resolve(scenario, preset, overrides), builtin)
 
 
 def run(scenario=None, preset=None, overrides=None, seed=None):
-    """Runs a scenario to the end with its own upper level; returns the summary (a dict)."""
-    return _run(scenario, preset, _overrides(overrides), seed)
+    """Runs a scenario (a file path, a dict, a preset or the default) to the end with its own
+    upper level; returns the summary (a dict)."""
+    return _run(*_resolve(scenario, preset, overrides), seed)
 
 
 try:  # the environments register themselves when Gymnasium is there
