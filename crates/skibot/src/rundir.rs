@@ -39,6 +39,12 @@ impl RunDir {
     /// over a lock left by one that no longer exists, and (`clear_run`) removes an earlier
     /// run's outputs.
     pub(crate) fn claim(out: &Path, clear_run: bool) -> Result<std::result::Result<Self, Invalid>> {
+        if out.exists() && !out.is_dir() {
+            return Ok(Err(Invalid(format!(
+                "--out {}: exists and is not a folder (a run writes a folder of files)",
+                out.display()
+            ))));
+        }
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         let lock = out.join(LOCK);
         for attempt in 0..2 {

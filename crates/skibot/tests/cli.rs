@@ -136,6 +136,26 @@ fn malformed_toml_and_missing_files_are_errors_not_panics() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/scenario.toml"));
 }
 
+/// An output folder that is a file is refused by name, for a run and a sweep.
+#[test]
+fn an_output_that_is_a_file_is_refused() {
+    let f = tmp("out-is-a-file");
+    std::fs::create_dir_all(&f).unwrap();
+    let file = f.join("a-file");
+    std::fs::write(&file, "mine").unwrap();
+    let o = file.to_str().unwrap();
+    for args in [
+        vec!["run", "--quiet", "--out", o],
+        vec!["sweep", "--seeds", "2", "--quiet", "--out", o],
+    ] {
+        let r = skibot(&args);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("not a folder"), "{args:?}: {err}");
+    }
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine");
+}
+
 /// A file that never ends (a device) or is far too large is refused with its bound, for every
 /// kind of file a user names, before it fills the memory.
 #[cfg(unix)]
