@@ -116,6 +116,8 @@ def main():
     ap.add_argument("--out", default="runs/robustness")
     ap.add_argument("--md", help="write the table to this markdown file")
     ap.add_argument("--only", help="run only rows whose name contains this")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a change to every row's scenario (as skibot's --set), to compare settings")
     a = ap.parse_args()
     exe = skibot()
     rows = []
@@ -123,10 +125,12 @@ def main():
         if a.only and a.only not in name:
             continue
         out = os.path.join(a.out, "row%02d" % i)
-        r = row(exe, name, sets, a.seeds, a.first, out, a.generated)
+        r = row(exe, name, a.set + sets, a.seeds, a.first, out, a.generated)
         rows.append(r)
         print(json.dumps(r), flush=True)
     table = markdown(rows, a.seeds, a.first, a.generated)
+    if a.set:
+        table += "With " + ", ".join("`--set %s`" % x for x in a.set) + " on every row.\n"
     print(table)
     if a.md:
         with open(a.md, "w") as f:

@@ -88,8 +88,9 @@ pub struct ControlParams {
     /// The inclination rate command may run ahead of the measured rate by at most this, rad/s
     /// (0.5; an anti-windup for the integrated acceleration).
     pub rate_command_band: f64,
-    /// Largest rate at which the inclination reference moves, rad/s (0.4): edge changes are
-    /// progressive, as a skier's are.
+    /// Largest rate at which the inclination reference moves, rad/s (0.5): edge changes are
+    /// progressive, as a skier's are. Chosen on seeds 500-529 of the robustness rows among
+    /// 0.4, 0.5 and 0.6 (docs/robustness.md): 0.4 is late into the next turn on 12 m gates.
     pub inclination_slew_rate: f64,
     /// Proportional gain of the inclination PD law, 1/s^2 (25).
     pub kp_inclination: f64,
@@ -169,7 +170,7 @@ impl Default for ControlParams {
             margin_update_hz: 25.0,
             torso_static_range_deg: 20.0,
             rate_command_band: 0.5,
-            inclination_slew_rate: 0.4,
+            inclination_slew_rate: 0.5,
             kp_inclination: 25.0,
             kd_inclination: 10.0,
             brake_fraction: 0.5,

@@ -77,6 +77,11 @@ pub struct NavParams {
     pub max_edging_deg: f64,
     /// `planned`: distance kept between the line and the fence's end at a gate, m (0.5).
     pub line_clearance_m: f64,
+    /// `planned`: the least distance between the line and the fence's end, m (0.25: the outer
+    /// ski 0.1 m from the fence). Where the line at `line_clearance_m` would ask for turns
+    /// tighter than the robot's (its margins at its speed), the passing point moves toward the
+    /// fence, by steps, down to this.
+    pub min_line_clearance_m: f64,
     /// `planned`: the line's curvature is fed forward from the pose predicted this far ahead, s
     /// (0.6: about the lower level's lag from a new curvature command to the ski's turn).
     pub preview_s: f64,
@@ -110,6 +115,7 @@ impl Default for NavParams {
             circle_gain_heading: 0.3,
             max_edging_deg: 10.0,
             line_clearance_m: 0.5,
+            min_line_clearance_m: 0.25,
             preview_s: 0.6,
             lookahead_s: 1.0,
             lookahead_min_m: 3.0,
@@ -178,6 +184,12 @@ impl NavParams {
             &format!("{prefix}.line_clearance_m"),
             self.line_clearance_m,
             20.0,
+        );
+        c.within(
+            &format!("{prefix}.min_line_clearance_m"),
+            self.min_line_clearance_m,
+            0.0,
+            self.line_clearance_m.max(0.0),
         );
         c.within(&format!("{prefix}.preview_s"), self.preview_s, 0.0, 5.0);
         c.within(
@@ -449,6 +461,9 @@ impl Polyline {
     }
 }
 
+/// Steps from `line_clearance_m` to `min_line_clearance_m` the planner tries.
+const CLEARANCE_STEPS: usize = 4;
+
 /// Largest number of gates navigation remembers.
 pub const MAX_LANDMARKS: usize = 32;
 
@@ -476,6 +491,9 @@ pub struct Navigator {
     prev_heading: f64,
     /// `planned`: the current gate, its passing point and the line's heading there.
     aim: Option<(usize, [f64; 2], f64)>,
+    /// `planned`: the current gate and the clearance its line keeps (it only narrows while the
+    /// gate is ahead, so the line does not jump back and forth).
+    aim_clearance: Option<(usize, f64)>,
     /// `planned`: the line, sampled.
     line: Polyline,
 }
@@ -518,18 +536,64 @@ impl Navigator {
             prev_pass: start,
             prev_heading: heading,
             aim: None,
+            aim_clearance: None,
             line: Polyline::default(),
         }
     }
 
-    /// The point beside gate `i` that the planned line passes through.
-    fn passing_point(&self, i: usize) -> [f64; 2] {
+    /// The point beside gate `i` that the planned line passes through, `clearance` beyond the
+    /// fence's end.
+    fn passing_point(&self, i: usize, clearance: f64) -> [f64; 2] {
         let g = &self.landmarks[i];
         let s = side(g.color, self.flip_sides);
-        [
-            g.x,
-            g.y + s * (0.5 * self.p.fence_width_m + self.p.line_clearance_m),
-        ]
+        [g.x, g.y + s * (0.5 * self.p.fence_width_m + clearance)]
+    }
+
+    /// `planned`: the passing point of gate `ci` at `clearance`, the point after it (the next
+    /// gate's at the same clearance, or, unseen, one assumed at the same spacing back on the
+    /// previous side), the heading the line passes it with, and the line's tightest curvature.
+    /// The heading is the chord of its neighbours, or, where the arcs would then be tighter
+    /// than `kmax`, the heading nearest to it that keeps them within it (the least tight if
+    /// none does).
+    fn pass_at(
+        &self,
+        prev: [f64; 2],
+        ci: usize,
+        next: Option<usize>,
+        clearance: f64,
+        kmax: f64,
+    ) -> ([f64; 2], [f64; 2], f64, f64) {
+        let b = self.passing_point(ci, clearance);
+        let nxt = match next {
+            Some(ni) => self.passing_point(ni, clearance),
+            None => [2.0 * b[0] - prev[0], prev[1]],
+        };
+        let chord = (nxt[1] - prev[1]).atan2(nxt[0] - prev[0]);
+        let tightest = |h: f64| {
+            let a = Biarc::new(prev, self.prev_heading, b, h);
+            let c = Biarc::new(b, h, nxt, h);
+            a.k1.abs().max(a.k2.abs()).max(c.k1.abs()).max(c.k2.abs())
+        };
+        let step = self.p.heading_search_step_deg.to_radians();
+        let mut hb = chord;
+        let mut best = tightest(chord);
+        if best > kmax {
+            for i in 1..=self.p.heading_search_steps {
+                let mut found = false;
+                for sgn in [1.0, -1.0] {
+                    let h = chord + sgn * i as f64 * step;
+                    let k = tightest(h);
+                    if k < best {
+                        (hb, best) = (h, k);
+                    }
+                    found |= k <= kmax;
+                }
+                if found {
+                    break;
+                }
+            }
+        }
+        (b, nxt, hb, best)
     }
 
     /// `planned`: the line through the passing points, followed with the line's own curvature
@@ -563,44 +627,29 @@ impl Navigator {
         self.line.push(prev);
         match cur {
             Some(ci) => {
-                let b = self.passing_point(ci);
-                // with the next gate unseen, it is assumed at the same spacing, back on the
-                // previous side
-                let nxt = match next {
-                    Some(ni) => self.passing_point(ni),
-                    None => [2.0 * b[0] - prev[0], prev[1]],
-                };
-                // each passing point is passed along the chord of its neighbours, or, where
-                // the arcs would then be tighter than the robot turns, along the heading nearest
-                // to it that keeps them within its turns (the least tight if none does)
-                let chord = (nxt[1] - prev[1]).atan2(nxt[0] - prev[0]);
                 let kmax = self
                     .max_curvature(up, 1.0)
                     .min(self.max_curvature(up, -1.0));
-                let tightest = |h: f64| {
-                    let a = Biarc::new(prev, self.prev_heading, b, h);
-                    let c = Biarc::new(b, h, nxt, h);
-                    a.k1.abs().max(a.k2.abs()).max(c.k1.abs()).max(c.k2.abs())
+                // the clearance: line_clearance_m, narrowed by steps toward
+                // min_line_clearance_m while the line would be tighter than the robot turns
+                let widest = match self.aim_clearance {
+                    Some((g, c)) if g == ci => c,
+                    _ => self.p.line_clearance_m,
                 };
-                let step = self.p.heading_search_step_deg.to_radians();
-                let mut hb = chord;
-                let mut best = tightest(chord);
-                if best > kmax {
-                    for i in 1..=self.p.heading_search_steps {
-                        let mut found = false;
-                        for sgn in [1.0, -1.0] {
-                            let h = chord + sgn * i as f64 * step;
-                            let k = tightest(h);
-                            if k < best {
-                                (hb, best) = (h, k);
-                            }
-                            found |= k <= kmax;
-                        }
-                        if found {
-                            break;
-                        }
+                let (lo, hi) = (self.p.min_line_clearance_m.min(widest), widest);
+                let mut chosen = None;
+                for j in 0..=CLEARANCE_STEPS {
+                    let c = hi - (hi - lo) * j as f64 / CLEARANCE_STEPS as f64;
+                    let (b, nxt, hb, k) = self.pass_at(prev, ci, next, c, kmax);
+                    chosen = Some((b, nxt, hb, c));
+                    if k <= kmax || hi - lo < 1e-9 {
+                        break;
                     }
                 }
+                let Some((b, nxt, hb, c)) = chosen else {
+                    return 0.0;
+                };
+                self.aim_clearance = Some((ci, c));
                 self.line.biarc(prev, self.prev_heading, b, hb);
                 // (the gate after next unknown, the next is passed as this one is)
                 self.line.biarc(b, hb, nxt, hb);

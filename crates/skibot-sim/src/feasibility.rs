@@ -6,7 +6,8 @@
 //!    snow friction and air drag (no turning losses, so the speed is an upper bound and the test
 //!    errs on the safe side);
 //! 2. the line navigation skis: passing points `navigation.line_clearance_m` beyond each fence's
-//!    end, joined by two opposite arcs with an edge change between them, run straight for half
+//!    end (or, where that line is tighter than the robot turns, `min_line_clearance_m`, as
+//!    navigation narrows it), joined by two opposite arcs with an edge change between them, run straight for half
 //!    the time the lower level's slew rate takes from one edge to the other (its lag);
 //! 3. the tightest turn the robot can hold at that speed: the carving radius at the deepest
 //!    edging that navigation asks for and that the inclination margins reachable from upright
@@ -105,33 +106,34 @@ fn lateral_reach(dx: f64, r: f64, lt: f64) -> f64 {
     y(0.5 * (lo + hi))
 }
 
-/// Assesses the scenario's course on its terrain (`None` without gates).
-pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
-    let gates: &[Gate] = &s.course.gates;
-    if gates.is_empty() {
-        return None;
-    }
-    let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
-    let controller = LowLevelController::new(&model, &s.control, 1.0 / s.rates.control_hz);
-    let g = s.snow.gravity_mps2;
-    let mass = model.body.total_mass;
-    let k_drag = 0.5 * s.snow.air_density_kgm3 * s.snow.drag_area_m2 / mass;
-    let nav = &s.navigation;
-    let lc = nav.stance_height_m;
-    let reach = model.max_inclination(lc);
-    let max_edge = nav.max_edging_deg.to_radians().min(reach);
-    // where navigation's line passes, by the fence it believes in
-    let pass = 0.5 * nav.fence_width_m + nav.line_clearance_m;
-    let c = &s.course;
-    let mut prev = [c.start_x_m, c.start_y_m];
-    let mut v = c.start_speed_mps;
-    let mut pairs = Vec::with_capacity(gates.len());
-    let mut reason = String::new();
-    for (i, gate) in gates.iter().enumerate() {
-        let p = [
-            gate.x_m,
-            gate.y_m + gate.color.passing_side(c.flip_sides) * pass,
-        ];
+/// One pair tried with one passing point: the result, and what the next pair starts from.
+struct PairTry {
+    pair: PairFeasibility,
+    /// The passing point tried, and the speed expected there.
+    p: [f64; 2],
+    v_end: f64,
+    /// For the reason: the across distance needed and reached, the speed, the limit.
+    dx: f64,
+    dy: f64,
+    reach_y: f64,
+}
+
+impl PairTry {
+    /// The pair from `prev` (speed `v`) to the passing point `p`.
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        model: &RobotModel,
+        controller: &LowLevelController,
+        s: &Scenario,
+        terrain: &Terrain,
+        prev: [f64; 2],
+        p: [f64; 2],
+        v: f64,
+        lc: f64,
+        max_edge: f64,
+        g: f64,
+        k_drag: f64,
+    ) -> Self {
         let (dx, dy) = (p[0] - prev[0], (p[1] - prev[1]).abs());
         // the slope along the pair (the base surface's fall between the two points)
         let h0 = terrain.base_height(prev[0], prev[1]);
@@ -186,32 +188,100 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
         } else {
             dx / (2.0 * th.sin().max(1e-9))
         };
-        let ok = dx > 0.0 && reach_y >= dy;
-        if !ok && reason.is_empty() {
-            let what = match limit {
-                TurnLimit::Edging => "the carving radius at navigation's deepest edging",
-                TurnLimit::Margins => "the inclination margins",
-                TurnLimit::Grip => "the edges' grip",
-            };
-            reason = if dx <= 0.0 {
-                format!("gate {i} is not below the one before it")
-            } else {
-                format!(
-                    "gate {i}: the line from the previous passing point needs {dy:.2} m across in {dx:.1} m at up to {v_turn:.1} m/s; turns of {r_robot:.1} m ({what}) with a {lt:.1} m edge change reach {reach_y:.2} m"
-                )
-            };
+        Self {
+            pair: PairFeasibility {
+                gate: 0,
+                speed_mps: v_turn,
+                needed_radius_m: needed,
+                robot_radius_m: r_robot,
+                limit,
+                edge_change_m: lt,
+                feasible: dx > 0.0 && reach_y >= dy,
+            },
+            p,
+            v_end,
+            dx,
+            dy,
+            reach_y,
         }
-        pairs.push(PairFeasibility {
-            gate: i,
-            speed_mps: v_turn,
-            needed_radius_m: needed,
-            robot_radius_m: r_robot,
-            limit,
-            edge_change_m: lt,
-            feasible: ok,
-        });
-        prev = p;
-        v = v_end;
+    }
+
+    /// Why the pair ending at gate `i` cannot be skied.
+    fn reason(&self, i: usize) -> String {
+        let what = match self.pair.limit {
+            TurnLimit::Edging => "the carving radius at navigation's deepest edging",
+            TurnLimit::Margins => "the inclination margins",
+            TurnLimit::Grip => "the edges' grip",
+        };
+        if self.dx <= 0.0 {
+            format!("gate {i} is not below the one before it")
+        } else {
+            format!(
+                "gate {i}: the line from the previous passing point needs {:.2} m across in {:.1} m at up to {:.1} m/s (passing the fence at navigation.min_line_clearance_m); turns of {:.1} m ({what}) with a {:.1} m edge change reach {:.2} m",
+                self.dy, self.dx, self.pair.speed_mps, self.pair.robot_radius_m, self.pair.edge_change_m, self.reach_y
+            )
+        }
+    }
+}
+
+/// Assesses the scenario's course on its terrain (`None` without gates).
+pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
+    let gates: &[Gate] = &s.course.gates;
+    if gates.is_empty() {
+        return None;
+    }
+    let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
+    let controller = LowLevelController::new(&model, &s.control, 1.0 / s.rates.control_hz);
+    let g = s.snow.gravity_mps2;
+    let mass = model.body.total_mass;
+    let k_drag = 0.5 * s.snow.air_density_kgm3 * s.snow.drag_area_m2 / mass;
+    let nav = &s.navigation;
+    let lc = nav.stance_height_m;
+    let reach = model.max_inclination(lc);
+    let max_edge = nav.max_edging_deg.to_radians().min(reach);
+    // where navigation's line passes, by the fence it believes in: at line_clearance_m, or
+    // where that line is tighter than the robot turns, as near as min_line_clearance_m
+    let pass_wide = 0.5 * nav.fence_width_m + nav.line_clearance_m;
+    let pass_near = 0.5 * nav.fence_width_m + nav.min_line_clearance_m.min(nav.line_clearance_m);
+    let c = &s.course;
+    let mut prev = [c.start_x_m, c.start_y_m];
+    let mut v = c.start_speed_mps;
+    let mut pairs = Vec::with_capacity(gates.len());
+    let mut reason = String::new();
+    for (i, gate) in gates.iter().enumerate() {
+        let pass_point = |pass: f64| {
+            [
+                gate.x_m,
+                gate.y_m + gate.color.passing_side(c.flip_sides) * pass,
+            ]
+        };
+        let one = |pass: f64| {
+            PairTry::new(
+                &model,
+                &controller,
+                s,
+                terrain,
+                prev,
+                pass_point(pass),
+                v,
+                lc,
+                max_edge,
+                g,
+                k_drag,
+            )
+        };
+        let mut t = one(pass_wide);
+        if !t.pair.feasible && pass_near < pass_wide {
+            t = one(pass_near);
+        }
+        if !t.pair.feasible && reason.is_empty() {
+            reason = t.reason(i);
+        }
+        let mut pair = t.pair;
+        pair.gate = i;
+        pairs.push(pair);
+        prev = t.p;
+        v = t.v_end;
     }
     Some(Feasibility {
         feasible: reason.is_empty(),

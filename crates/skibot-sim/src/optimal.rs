@@ -185,12 +185,35 @@ impl Skier<'_> {
     }
 
     /// Skis the join from `at` to `p1` heading `h1`: two arcs, with the edge change between
-    /// opposite ones run straight; where it ends, or `None`.
+    /// opposite ones run straight; where it ends, or `None`. The edge change takes at least
+    /// the slew rate's time and may take longer (a robot that can change edges quickly may
+    /// also change them slowly): the quickest of [`EDGE_CHANGE_STRETCH`] is skied.
     fn join(
         &self,
         at: Skiing,
         p1: [f64; 2],
         h1: f64,
+        sample: impl FnMut(LinePoint),
+    ) -> Option<Skiing> {
+        let mut best: Option<(f64, f64)> = None;
+        for stretch in EDGE_CHANGE_STRETCH {
+            if let Some(e) = self.join_stretched(at, p1, h1, stretch, |_| {}) {
+                if best.is_none_or(|(t, _)| e.t < t) {
+                    best = Some((e.t, stretch));
+                }
+            }
+        }
+        let (_, stretch) = best?;
+        self.join_stretched(at, p1, h1, stretch, sample)
+    }
+
+    /// [`Skier::join`] with the edge change `stretch` times the slew rate's time.
+    fn join_stretched(
+        &self,
+        at: Skiing,
+        p1: [f64; 2],
+        h1: f64,
+        stretch: f64,
         mut sample: impl FnMut(LinePoint),
     ) -> Option<Skiing> {
         let kmax = self.limits.max();
@@ -202,21 +225,32 @@ impl Skier<'_> {
                 && b.k2.abs() <= kmax + 1e-9
         };
         // the straight edge change shifts the second arc along the junction's heading: the
-        // biarc is aimed short of p1 by it (two passes settle the shift)
+        // biarc is aimed short of p1 by it, until the shift it is aimed by is the one it needs
+        // (the junction's heading and the straight both settled; a few passes)
+        // the sine of the slope where the join starts
+        let grad = self.terrain.base_gradient(at.p[0], at.p[1]);
+        let fall = grad[0].hypot(grad[1]) / (1.0 + grad[0] * grad[0] + grad[1] * grad[1]).sqrt();
         let mut b = Biarc::new(at.p, at.h, p1, h1);
         let mut straight = 0.0;
-        for _ in 0..2 {
+        let mut aimed: Option<(f64, f64)> = None;
+        for _ in 0..SHIFT_PASSES {
             if !fits(&b) {
                 return None;
             }
             straight = if b.k1 * b.k2 < 0.0 {
                 // at the speed reached by the junction (bounded by the start's and the
-                // slope's gain over the first arc)
-                let v1 = (at.v * at.v + 2.0 * self.g * b.len1).sqrt();
-                v1 * self.max_edge.min(1.0) / self.slew
+                // slope's gain over the first arc, friction and drag left out)
+                let v1 = (at.v * at.v + 2.0 * self.g * fall * b.len1).sqrt();
+                stretch * v1 * self.max_edge.min(1.0) / self.slew
             } else {
                 0.0
             };
+            if let Some((s0, h0)) = aimed {
+                if (straight - s0).abs() < 1e-4 && (b.junction_heading - h0).abs() < 1e-6 {
+                    break;
+                }
+            }
+            aimed = Some((straight, b.junction_heading));
             let u = [b.junction_heading.cos(), b.junction_heading.sin()];
             b = Biarc::new(
                 at.p,
@@ -242,6 +276,12 @@ impl Skier<'_> {
         Some(end)
     }
 }
+
+/// The edge changes tried, in units of the slew rate's time from one edge to the other.
+const EDGE_CHANGE_STRETCH: [f64; 3] = [1.0, 1.5, 2.0];
+
+/// Most passes that settle a join's edge-change shift (it settles in a few).
+const SHIFT_PASSES: usize = 12;
 
 /// The quickest line through the scenario's gates on `terrain`.
 pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, OptimalError> {

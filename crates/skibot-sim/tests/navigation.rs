@@ -377,3 +377,27 @@ fn navigation_is_no_quicker_than_the_quickest_line_and_a_finer_search_no_slower(
     println!("finer search {:.3} s", f.time_s);
     assert!(f.time_s <= o * 1.002, "{} vs {o}", f.time_s);
 }
+
+#[test]
+fn a_robot_that_changes_edges_faster_has_no_slower_quickest_line() {
+    // the yardstick is a bound on what the robot can do: a quicker edge change adds lines
+    // (the slow change stays possible) and removes none; the search's grid and its
+    // label-setting approximation leave some noise, bounded here
+    let time = |slew: f64| {
+        let s = Scenario::from_toml(
+            &format!("[control]\ninclination_slew_rate = {slew}\n"),
+            "slew",
+        )
+        .unwrap();
+        let terrain = s.validate(Path::new("."), "test").unwrap();
+        skibot_sim::optimal::optimal_line(&s, &terrain)
+            .unwrap()
+            .time_s
+    };
+    let slow = time(0.3);
+    for slew in [0.35, 0.4, 0.5, 0.6, 1.0, 2.0] {
+        let t = time(slew);
+        println!("slew {slew} rad/s: {t:.3} s (0.3 rad/s: {slow:.3} s)");
+        assert!(t <= slow * 1.005, "slew {slew}: {t} vs {slow}");
+    }
+}
