@@ -142,7 +142,7 @@ impl Skier<'_> {
         len: f64,
         mut sample: impl FnMut(LinePoint),
     ) -> Option<Skiing> {
-        let steps = ((len / 0.5).ceil() as usize).max(1);
+        let steps = ((len / ARC_STEP_M).ceil() as usize).max(1);
         let ds = len / steps as f64;
         let (mut pos, mut head, mut v2, mut t) = (at.p, at.h, at.v * at.v, at.t);
         for _ in 0..steps {
@@ -195,16 +195,21 @@ impl Skier<'_> {
         h1: f64,
         sample: impl FnMut(LinePoint),
     ) -> Option<Skiing> {
-        let mut best: Option<(f64, f64)> = None;
+        let (_, stretch) = self.quickest_join(at, p1, h1)?;
+        self.join_stretched(at, p1, h1, stretch, sample)
+    }
+
+    /// Where the quickest of [`Skier::join`]'s edge changes ends, and its stretch.
+    fn quickest_join(&self, at: Skiing, p1: [f64; 2], h1: f64) -> Option<(Skiing, f64)> {
+        let mut best: Option<(Skiing, f64)> = None;
         for stretch in EDGE_CHANGE_STRETCH {
             if let Some(e) = self.join_stretched(at, p1, h1, stretch, |_| {}) {
-                if best.is_none_or(|(t, _)| e.t < t) {
-                    best = Some((e.t, stretch));
+                if best.as_ref().is_none_or(|(b, _)| e.t < b.t) {
+                    best = Some((e, stretch));
                 }
             }
         }
-        let (_, stretch) = best?;
-        self.join_stretched(at, p1, h1, stretch, sample)
+        best
     }
 
     /// [`Skier::join`] with the edge change `stretch` times the slew rate's time.
@@ -246,7 +251,7 @@ impl Skier<'_> {
                 0.0
             };
             if let Some((s0, h0)) = aimed {
-                if (straight - s0).abs() < 1e-4 && (b.junction_heading - h0).abs() < 1e-6 {
+                if (straight - s0).abs() < 1e-3 && (b.junction_heading - h0).abs() < 1e-4 {
                     break;
                 }
             }
@@ -278,7 +283,10 @@ impl Skier<'_> {
 }
 
 /// The edge changes tried, in units of the slew rate's time from one edge to the other.
-const EDGE_CHANGE_STRETCH: [f64; 3] = [1.0, 1.5, 2.0];
+const EDGE_CHANGE_STRETCH: [f64; 2] = [1.0, 2.0];
+
+/// The step a join is skied in, m.
+const ARC_STEP_M: f64 = 0.5;
 
 /// Most passes that settle a join's edge-change shift (it settles in a few).
 const SHIFT_PASSES: usize = 12;
@@ -306,6 +314,8 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
             .min(model.max_inclination(s.navigation.stance_height_m)),
     };
     let c = &s.course;
+    // the height lost per metre down the fall line, on a plane slope (for the pruning below)
+    let plane_fall = terrain.plane_tan_slope();
     let ny = o.lateral_steps.max(1);
     let nh = 2 * o.heading_steps + 1;
     let hstep = o.heading_step_deg.to_radians();
@@ -345,7 +355,7 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                         v: c.start_speed_mps,
                         t: 0.0,
                     };
-                    if let Some(e) = skier.join(at, p1, h1, |_| {}) {
+                    if let Some((e, _)) = skier.quickest_join(at, p1, h1) {
                         *best = Label {
                             t: e.t,
                             v: e.v,
@@ -358,6 +368,17 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                             continue;
                         }
                         let p0 = point(gi - 1, k / nh);
+                        // no join is quicker than the chord at the fastest speed the drop to
+                        // p1 can give (on a plane a line that keeps going down the slope is
+                        // nowhere lower than p1): such joins cannot beat the best found
+                        if let Some(fall) = plane_fall {
+                            let drop = fall * (p1[0] - p0[0]);
+                            let v_top = (l.v * l.v + 2.0 * skier.g * drop.max(0.0)).sqrt();
+                            let chord = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
+                            if l.t + chord / v_top.max(1e-9) >= best.t {
+                                continue;
+                            }
+                        }
                         let h0 = heading(k % nh);
                         let at = Skiing {
                             p: p0,
@@ -365,7 +386,7 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                             v: l.v,
                             t: l.t,
                         };
-                        if let Some(e) = skier.join(at, p1, h1, |_| {}) {
+                        if let Some((e, _)) = skier.quickest_join(at, p1, h1) {
                             if e.t < best.t {
                                 *best = Label {
                                     t: e.t,

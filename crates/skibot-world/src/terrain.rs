@@ -250,6 +250,14 @@ impl Terrain {
         self.base_height(x, y) + self.bump(x, y)
     }
 
+    /// `tan(slope)` when the base surface is the plane slope (no elevation grid).
+    pub fn plane_tan_slope(&self) -> Option<f64> {
+        match &self.base {
+            Base::Plane { tan_slope } => Some(*tan_slope),
+            Base::Grid(_) => None,
+        }
+    }
+
     /// Whether `(x, y)` lies on the slope.
     pub fn contains(&self, x: f64, y: f64) -> bool {
         let e = self.extent;
