@@ -327,6 +327,24 @@ pub struct SetReport {
     pub detection_rate_by_band: [f64; 4],
     /// Detection rate within 15 m per light label: `(label, visible, rate)`.
     pub detection_rate_by_light: Vec<(String, usize, f64)>,
+    /// Every false detection, to look at: the frame's image, the colour, the blob's centre and
+    /// pixels, the distance it was given.
+    pub false_detections: Vec<FalseDetection>,
+}
+
+/// A detection that matches no fence in view (see [`SetReport::false_detections`]).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct FalseDetection {
+    /// The frame's image file.
+    pub image: String,
+    /// `"Blue"` or `"Red"`.
+    pub color: String,
+    /// The blob's centre, px.
+    pub centre_px: [f64; 2],
+    /// Pixels in the blob.
+    pub pixels: usize,
+    /// The distance the detector gave it, m.
+    pub distance_m: f64,
 }
 
 /// Accumulates the score of an image set, frame by frame.
@@ -336,6 +354,7 @@ pub struct SetScorer {
     visible: usize,
     found: usize,
     false_count: usize,
+    falses: Vec<FalseDetection>,
     bearing_err: Vec<f64>,
     dist_err: Vec<f64>,
     dist_signed: Vec<f64>,
@@ -395,6 +414,13 @@ impl SetScorer {
                 })
             {
                 self.false_count += 1;
+                self.falses.push(FalseDetection {
+                    image: frame.image.clone(),
+                    color: format!("{:?}", o.color),
+                    centre_px: o.centre,
+                    pixels: o.pixels,
+                    distance_m: o.distance,
+                });
             }
         }
     }
@@ -420,6 +446,7 @@ impl SetScorer {
                 .iter()
                 .map(|(l, v, f)| (l.clone(), *v, *f as f64 / (*v).max(1) as f64))
                 .collect(),
+            false_detections: self.falses.clone(),
         }
     }
 }
