@@ -150,17 +150,23 @@ impl Vision {
     }
 }
 
-/// The robot as flat quads facing the eye: skis on the snow, legs, pelvis, torso and camera.
+/// The robot in the chase view as shaded boxes of its real proportions, from its true
+/// configuration: the skis (the ski's length, 9 cm wide), each leg as thigh and shank with the
+/// knee forward (segment length `l`, knee angle from the extension `e = 2 l cos q`), the pelvis
+/// bar between the hips, the torso (0.2 m across, its inertia's box) and the camera on top.
+/// Only the faces turned to the eye are kept; the renderer shades each by the sun.
 fn robot_quads(plant: &Plant, eye: [f64; 3], half_ski: f64, out: &mut Vec<Quad>) {
     out.clear();
     let st = &plant.state;
     let body = &plant.model.robot.body;
+    let l = plant.model.robot.legs.segment;
     let kin = st.kinematics(&plant.model);
     let (sp, cp) = st.c.phi.sin_cos();
     let z0 = plant.model.terrain.base_height(st.c.x, st.c.y);
     // the lateral plane S to the world: lateral offset to the left of the path, height above
     // the base surface
     let world = |v: Vec2| [st.c.x - v.x * sp, st.c.y + v.x * cp, z0 + v.y];
+    let along = [cp, sp, 0.0];
     let half_d = 0.5 * body.ski_distance;
     let hip = [
         body.point(&kin, dof::ROLL, Vec2::new(half_d, 0.0)),
@@ -173,51 +179,226 @@ fn robot_quads(plant: &Plant, eye: [f64; 3], half_ski: f64, out: &mut Vec<Quad>)
     let pelvis = body.point(&kin, dof::TORSO, Vec2::zeros());
     let top = body.point(&kin, dof::TORSO, Vec2::new(0.0, body.torso_length));
     let cam = body.point(&kin, dof::TORSO, Vec2::new(0.0, body.torso_length + 0.06));
+    // the lateral direction of the lateral plane, in the world
+    let lateral = [-sp, cp, 0.0];
+    let up = [0.0, 0.0, 1.0];
+    let mut cuboid = |a: [f64; 3], b: [f64; 3], across: [f64; 3], w: f64, t: f64, color| {
+        push_box(a, b, across, w, t, color, eye, out);
+    };
     for f in foot {
         let c = world(f);
-        let (ax, ay) = (half_ski * cp, half_ski * sp);
-        let (lx, ly) = (-0.045 * sp, 0.045 * cp);
-        out.push(Quad {
-            corners: [
-                [c[0] - ax - lx, c[1] - ay - ly, c[2] + 0.01],
-                [c[0] + ax - lx, c[1] + ay - ly, c[2] + 0.01],
-                [c[0] + ax + lx, c[1] + ay + ly, c[2] + 0.01],
-                [c[0] - ax + lx, c[1] - ay + ly, c[2] + 0.01],
-            ],
-            color: [230.0, 180.0, 30.0],
-        });
+        let c = [c[0], c[1], c[2] + 0.012];
+        let a = [c[0] - half_ski * cp, c[1] - half_ski * sp, c[2]];
+        let b = [c[0] + half_ski * cp, c[1] + half_ski * sp, c[2]];
+        cuboid(a, b, lateral, 0.09, 0.02, [230.0, 180.0, 30.0]);
     }
-    let mut segment = |a: Vec2, b: Vec2, width: f64, color: [f64; 3]| {
-        let (a, b) = (world(a), world(b));
-        let m = [
-            0.5 * (a[0] + b[0]) - eye[0],
-            0.5 * (a[1] + b[1]) - eye[1],
-            0.5 * (a[2] + b[2]) - eye[2],
-        ];
-        let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        // across the segment, facing the eye
-        let n = [
-            d[1] * m[2] - d[2] * m[1],
-            d[2] * m[0] - d[0] * m[2],
-            d[0] * m[1] - d[1] * m[0],
-        ];
-        let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt().max(1e-9);
-        let k = 0.5 * width / l;
-        let n = [n[0] * k, n[1] * k, n[2] * k];
-        out.push(Quad {
-            corners: [
-                [a[0] - n[0], a[1] - n[1], a[2] - n[2]],
-                [b[0] - n[0], b[1] - n[1], b[2] - n[2]],
-                [b[0] + n[0], b[1] + n[1], b[2] + n[2]],
-                [a[0] + n[0], a[1] + n[1], a[2] + n[2]],
-            ],
-            color,
-        });
-    };
     for k in 0..2 {
-        segment(hip[k], foot[k], 0.05, [70.0, 75.0, 85.0]);
+        let (h, f) = (world(hip[k]), world(foot[k]));
+        let e = ((h[0] - f[0]).powi(2) + (h[1] - f[1]).powi(2) + (h[2] - f[2]).powi(2)).sqrt();
+        // the knee forward of the hip-foot line by l sin q
+        let ahead = (l * l - 0.25 * e * e).max(0.0).sqrt();
+        let knee = [
+            0.5 * (h[0] + f[0]) + ahead * along[0],
+            0.5 * (h[1] + f[1]) + ahead * along[1],
+            0.5 * (h[2] + f[2]),
+        ];
+        cuboid(h, knee, lateral, 0.05, 0.05, [70.0, 75.0, 85.0]);
+        cuboid(knee, f, lateral, 0.05, 0.05, [70.0, 75.0, 85.0]);
     }
-    segment(hip[0], hip[1], 0.08, [50.0, 50.0, 60.0]);
-    segment(pelvis, top, 0.16, [190.0, 195.0, 205.0]);
-    segment(top, cam, 0.08, [20.0, 20.0, 20.0]);
+    cuboid(
+        world(hip[0]),
+        world(hip[1]),
+        up,
+        0.08,
+        0.1,
+        [50.0, 50.0, 60.0],
+    );
+    cuboid(
+        world(pelvis),
+        world(top),
+        lateral,
+        0.2,
+        0.14,
+        [190.0, 195.0, 205.0],
+    );
+    cuboid(
+        world(top),
+        world(cam),
+        lateral,
+        0.08,
+        0.08,
+        [20.0, 20.0, 20.0],
+    );
+}
+
+/// A box along `a` to `b`, `w` m wide along `across` (made square to the axis) and `t` m
+/// thick, as the faces of it turned to `eye`.
+#[allow(clippy::too_many_arguments)]
+fn push_box(
+    a: [f64; 3],
+    b: [f64; 3],
+    across: [f64; 3],
+    w: f64,
+    t: f64,
+    color: [f64; 3],
+    eye: [f64; 3],
+    out: &mut Vec<Quad>,
+) {
+    let sub = |p: [f64; 3], q: [f64; 3]| [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+    let dot = |p: [f64; 3], q: [f64; 3]| p[0] * q[0] + p[1] * q[1] + p[2] * q[2];
+    let cross = |p: [f64; 3], q: [f64; 3]| {
+        [
+            p[1] * q[2] - p[2] * q[1],
+            p[2] * q[0] - p[0] * q[2],
+            p[0] * q[1] - p[1] * q[0],
+        ]
+    };
+    let unit = |p: [f64; 3]| {
+        let n = dot(p, p).sqrt().max(1e-12);
+        [p[0] / n, p[1] / n, p[2] / n]
+    };
+    let axis = sub(b, a);
+    let u = unit(axis);
+    let k = dot(across, u);
+    let v = unit([
+        across[0] - k * u[0],
+        across[1] - k * u[1],
+        across[2] - k * u[2],
+    ]);
+    let n = cross(u, v);
+    let (hw, ht) = (0.5 * w, 0.5 * t);
+    let corner = |end: [f64; 3], sv: f64, sn: f64| {
+        [
+            end[0] + sv * hw * v[0] + sn * ht * n[0],
+            end[1] + sv * hw * v[1] + sn * ht * n[1],
+            end[2] + sv * hw * v[2] + sn * ht * n[2],
+        ]
+    };
+    // the four long faces (normal +-v, +-n) and the two ends (normal +-u)
+    let faces: [([f64; 3], [[f64; 3]; 4]); 6] = [
+        (
+            v,
+            [
+                corner(a, 1.0, -1.0),
+                corner(b, 1.0, -1.0),
+                corner(b, 1.0, 1.0),
+                corner(a, 1.0, 1.0),
+            ],
+        ),
+        (
+            [-v[0], -v[1], -v[2]],
+            [
+                corner(a, -1.0, -1.0),
+                corner(a, -1.0, 1.0),
+                corner(b, -1.0, 1.0),
+                corner(b, -1.0, -1.0),
+            ],
+        ),
+        (
+            n,
+            [
+                corner(a, -1.0, 1.0),
+                corner(a, 1.0, 1.0),
+                corner(b, 1.0, 1.0),
+                corner(b, -1.0, 1.0),
+            ],
+        ),
+        (
+            [-n[0], -n[1], -n[2]],
+            [
+                corner(a, -1.0, -1.0),
+                corner(b, -1.0, -1.0),
+                corner(b, 1.0, -1.0),
+                corner(a, 1.0, -1.0),
+            ],
+        ),
+        (
+            u,
+            [
+                corner(b, -1.0, -1.0),
+                corner(b, -1.0, 1.0),
+                corner(b, 1.0, 1.0),
+                corner(b, 1.0, -1.0),
+            ],
+        ),
+        (
+            [-u[0], -u[1], -u[2]],
+            [
+                corner(a, -1.0, -1.0),
+                corner(a, 1.0, -1.0),
+                corner(a, 1.0, 1.0),
+                corner(a, -1.0, 1.0),
+            ],
+        ),
+    ];
+    for (normal, corners) in faces {
+        let face_centre = [
+            0.25 * (corners[0][0] + corners[1][0] + corners[2][0] + corners[3][0]),
+            0.25 * (corners[0][1] + corners[1][1] + corners[2][1] + corners[3][1]),
+            0.25 * (corners[0][2] + corners[1][2] + corners[2][2] + corners[3][2]),
+        ];
+        if dot(normal, sub(eye, face_centre)) > 0.0 {
+            out.push(Quad { corners, color });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::push_box;
+
+    #[test]
+    fn a_box_shows_the_faces_turned_to_the_eye() {
+        let mut out = Vec::new();
+        let (a, b) = ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]);
+        // from a corner: a long side, the top and an end
+        push_box(
+            a,
+            b,
+            [0.0, 1.0, 0.0],
+            0.2,
+            0.1,
+            [1.0; 3],
+            [3.0, 2.0, 2.0],
+            &mut out,
+        );
+        assert_eq!(out.len(), 3);
+        // from far along the axis: the end only
+        out.clear();
+        push_box(
+            a,
+            b,
+            [0.0, 1.0, 0.0],
+            0.2,
+            0.1,
+            [1.0; 3],
+            [50.0, 0.0, 0.0],
+            &mut out,
+        );
+        assert_eq!(out.len(), 1);
+        let x = out[0].corners.iter().map(|c| c[0]);
+        assert!(x.clone().all(|x| (x - 1.0).abs() < 1e-12));
+        // square to the axis whatever `across` leans: 0.2 m wide, 0.1 m thick
+        out.clear();
+        push_box(
+            a,
+            b,
+            [0.5, 1.0, 0.0],
+            0.2,
+            0.1,
+            [1.0; 3],
+            [50.0, 0.0, 0.0],
+            &mut out,
+        );
+        let c = out[0].corners;
+        let d = |p: [f64; 3], q: [f64; 3]| {
+            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+        };
+        let mut sides = [d(c[0], c[1]), d(c[1], c[2])];
+        sides.sort_by(f64::total_cmp);
+        assert!(
+            (sides[0] - 0.1).abs() < 1e-12 && (sides[1] - 0.2).abs() < 1e-12,
+            "{sides:?}"
+        );
+    }
 }

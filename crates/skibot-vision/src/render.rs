@@ -322,7 +322,7 @@ pub struct Fence {
     pub blue: bool,
 }
 
-/// A flat-coloured planar convex quad in the world (the robot's parts in the chase view).
+/// A planar convex quad in the world, shaded by the sun (the faces of the robot's boxes in the chase view).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Quad {
     /// Corners in order, m.
@@ -695,8 +695,10 @@ impl Renderer {
                 fill_quad(cam, &pole, lit(col), img, depth);
             }
         }
+        // the extra quads (the robot's boxes) shaded by the sun: diffuse on the face turned to
+        // the camera, and the sky's light by how much the face looks up
         for q in extra {
-            fill_quad(cam, &q.corners, lit(q.color), img, depth);
+            fill_quad(cam, &q.corners, shade(q, p, sun, oc, ex), img, depth);
         }
         if light.noise > 0.0 {
             // uniform noise of the given standard deviation in each channel, from a hash of the
@@ -993,6 +995,37 @@ fn refine(
     (s, hit.1, hit.2, hit.3, hit.4, hit.5)
 }
 
+/// A quad's colour under the sun `sun` (unit vector toward it) seen from `eye`: the face's
+/// normal turned to the eye, a diffuse share by the sun's angle (none under full overcast) and
+/// the sky's by how much it looks up, times the exposure.
+fn shade(q: &Quad, eye: [f64; 3], sun: [f64; 3], oc: f64, ex: f64) -> [f64; 3] {
+    let c = &q.corners;
+    let d1 = [c[2][0] - c[0][0], c[2][1] - c[0][1], c[2][2] - c[0][2]];
+    let d2 = [c[3][0] - c[1][0], c[3][1] - c[1][1], c[3][2] - c[1][2]];
+    let mut n = [
+        d1[1] * d2[2] - d1[2] * d2[1],
+        d1[2] * d2[0] - d1[0] * d2[2],
+        d1[0] * d2[1] - d1[1] * d2[0],
+    ];
+    let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt().max(1e-12);
+    let mid = [
+        0.25 * (c[0][0] + c[1][0] + c[2][0] + c[3][0]),
+        0.25 * (c[0][1] + c[1][1] + c[2][1] + c[3][1]),
+        0.25 * (c[0][2] + c[1][2] + c[2][2] + c[3][2]),
+    ];
+    let toward = n[0] * (eye[0] - mid[0]) + n[1] * (eye[1] - mid[1]) + n[2] * (eye[2] - mid[2]);
+    let s = if toward < 0.0 { -1.0 / len } else { 1.0 / len };
+    n = [n[0] * s, n[1] * s, n[2] * s];
+    let diffuse = (n[0] * sun[0] + n[1] * sun[1] + n[2] * sun[2]).max(0.0);
+    let sky = 0.5 + 0.5 * n[2];
+    let f = 0.25 + 0.75 * (1.0 - oc) * diffuse + (0.25 + 0.35 * oc) * sky;
+    [
+        q.color[0] * f * ex,
+        q.color[1] * f * ex,
+        q.color[2] * f * ex,
+    ]
+}
+
 /// Fills a planar convex quad (world corners) with a flat colour, depth-tested.
 fn fill_quad(cam: &Camera, q: &[[f64; 3]; 4], col: [f64; 3], img: &mut Image, depth: &mut [f32]) {
     let mut pts = [[0.0f64; 2]; 4];
@@ -1057,5 +1090,60 @@ fn fill_quad(cam: &Camera, q: &[[f64; 3]; 4], col: [f64; 3], img: &mut Image, de
                 img.rgb[i] = rgb;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod shade_tests {
+    use super::{shade, Quad};
+
+    fn quad(normal_up: bool) -> Quad {
+        // a unit square facing up (z) or facing the x axis
+        let corners = if normal_up {
+            [
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0],
+                [0.0, 1.0, 0.0],
+            ]
+        } else {
+            [
+                [0.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, 1.0, 1.0],
+                [0.0, 0.0, 1.0],
+            ]
+        };
+        Quad {
+            corners,
+            color: [200.0, 200.0, 200.0],
+        }
+    }
+
+    #[test]
+    fn faces_are_shaded_by_the_sun_and_the_sky() {
+        let eye = [-3.0, 0.5, 3.0];
+        // a low sun from -x lights the face turned to -x more than the top
+        let low_sun = [-0.94, 0.0, 0.34];
+        let (top, side) = (
+            shade(&quad(true), eye, low_sun, 0.0, 1.0),
+            shade(&quad(false), eye, low_sun, 0.0, 1.0),
+        );
+        assert!(side[0] > top[0], "{side:?} {top:?}");
+        // under full overcast the face that looks up gets more of the sky
+        let (top, side) = (
+            shade(&quad(true), eye, low_sun, 1.0, 1.0),
+            shade(&quad(false), eye, low_sun, 1.0, 1.0),
+        );
+        assert!(top[0] > side[0], "{side:?} {top:?}");
+        // a face turned away from the eye is shaded as the side the eye sees (two-sided)
+        let behind = [3.0, 0.5, 3.0];
+        let a = shade(&quad(false), behind, [1.0, 0.0, 0.0], 0.0, 1.0);
+        let b = shade(&quad(false), eye, [-1.0, 0.0, 0.0], 0.0, 1.0);
+        assert!((a[0] - b[0]).abs() < 1e-9);
+        // exposure scales it
+        let c = shade(&quad(true), eye, low_sun, 0.3, 2.0);
+        let d = shade(&quad(true), eye, low_sun, 0.3, 1.0);
+        assert!((c[1] - 2.0 * d[1]).abs() < 1e-9);
     }
 }
