@@ -157,6 +157,8 @@ impl Vision {
 /// Only the faces turned to the eye are kept; the renderer shades each by the sun.
 fn robot_quads(plant: &Plant, eye: [f64; 3], half_ski: f64, out: &mut Vec<Quad>) {
     out.clear();
+    // nine boxes of six faces at most: room for them on the first frame, none later
+    out.reserve(9 * 6);
     let st = &plant.state;
     let body = &plant.model.robot.body;
     let l = plant.model.robot.legs.segment;
