@@ -74,7 +74,7 @@ impl Vision {
             frame: 0,
             chase: Image::new(w, h),
             annotated: Image::new(w, h),
-            quads: Vec::with_capacity(16),
+            quads: Vec::with_capacity(ROBOT_FACES),
         }
     }
 
@@ -150,6 +150,9 @@ impl Vision {
     }
 }
 
+/// The most faces the robot's nine boxes give (six each; at most three are drawn).
+const ROBOT_FACES: usize = 9 * 6;
+
 /// The robot in the chase view as shaded boxes of its real proportions, from its true
 /// configuration: the skis (the ski's length, 9 cm wide), each leg as thigh and shank with the
 /// knee forward (segment length `l`, knee angle from the extension `e = 2 l cos q`), the pelvis
@@ -157,8 +160,7 @@ impl Vision {
 /// Only the faces turned to the eye are kept; the renderer shades each by the sun.
 fn robot_quads(plant: &Plant, eye: [f64; 3], half_ski: f64, out: &mut Vec<Quad>) {
     out.clear();
-    // nine boxes of six faces at most: room for them on the first frame, none later
-    out.reserve(9 * 6);
+    out.reserve(ROBOT_FACES);
     let st = &plant.state;
     let body = &plant.model.robot.body;
     let l = plant.model.robot.legs.segment;
