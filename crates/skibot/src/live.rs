@@ -36,6 +36,8 @@ pub(crate) struct Live {
     pub(crate) addr: SocketAddr,
     next_t: f64,
     every_s: f64,
+    /// The same frames to Foxglove (`--foxglove-port`).
+    foxglove: Option<crate::foxglove_live::FoxgloveLive>,
 }
 
 impl Live {
@@ -44,6 +46,7 @@ impl Live {
         port: u16,
         scene: String,
         every_s: f64,
+        foxglove: Option<crate::foxglove_live::FoxgloveLive>,
     ) -> Result<std::result::Result<Self, Invalid>> {
         let (server, addr) = match crate::view::loopback_server(port)? {
             Ok(v) => v,
@@ -59,6 +62,7 @@ impl Live {
             addr,
             next_t: 0.0,
             every_s,
+            foxglove,
         }))
     }
 
@@ -78,6 +82,9 @@ impl Live {
             return;
         }
         self.next_t = r.t + self.every_s;
+        if let Some(f) = self.foxglove.as_mut() {
+            f.observe(r, s, ground);
+        }
         let c = &r.plant;
         let tr = &r.truth;
         let boxes = skibot_mcap::robot_boxes(
@@ -112,7 +119,15 @@ impl Live {
 
     /// Says the run is over and lets the viewers go.
     pub(crate) fn finish(self, outcome: &str) {
-        let Self { tx, thread, .. } = self;
+        let Self {
+            tx,
+            thread,
+            foxglove,
+            ..
+        } = self;
+        if let Some(f) = foxglove {
+            f.finish();
+        }
         // the end is sent however full the queue is; then the closed channel ends the server
         let _ = tx.send(json!({"type": "end", "outcome": outcome}).to_string());
         drop(tx);

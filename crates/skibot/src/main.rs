@@ -81,6 +81,11 @@ enum Command {
         /// The live view's port (0: any free port, printed).
         #[arg(long, default_value_t = 0, requires = "live")]
         port: u16,
+        /// Also stream the live run to Foxglove or Lichtblick through the Foxglove SDK's
+        /// WebSocket server on this port (loopback; 0: any free port, printed; Foxglove's
+        /// default is 8765): /tf, /skibot/robot, /skibot/scene, /skibot/state.
+        #[arg(long, requires = "live")]
+        foxglove_port: Option<u16>,
     },
     /// The lower level (plant, sensors, stability control) of a split run: listens on ADDR for
     /// `skibot upper --connect ADDR` with the same scenario, then runs and writes as `run` does.
@@ -371,6 +376,7 @@ enum ModelCommand {
     },
 }
 
+mod foxglove_live;
 mod live;
 mod rundir;
 mod split;
@@ -697,7 +703,7 @@ fn child_args(
 fn run(
     args: &RunArgs,
     compare_torso: bool,
-    live: Option<u16>,
+    live: Option<(u16, Option<u16>)>,
     side: &split::UpperSide,
 ) -> Result<std::result::Result<(), Invalid>> {
     let RunArgs {
@@ -764,9 +770,22 @@ fn run(
     };
     // the live view: the page first, the run once a viewer is there
     let mut live = match live {
-        Some(port) => {
+        Some((port, foxglove_port)) => {
             let msg = with_scene(&s, &sim.plant.model.terrain, live::scene_message);
-            match live::Live::start(port, msg, 1.0 / s.rates.navigation_hz)? {
+            let foxglove = match foxglove_port {
+                Some(p) => {
+                    let f = with_scene(&s, &sim.plant.model.terrain, |scene| {
+                        foxglove_live::FoxgloveLive::start(p, scene)
+                    })?;
+                    println!(
+                        "Foxglove: ws://127.0.0.1:{} (open a connection in Foxglove)",
+                        f.port
+                    );
+                    Some(f)
+                }
+                None => None,
+            };
+            match live::Live::start(port, msg, 1.0 / s.rates.navigation_hz, foxglove)? {
                 Ok(l) => Some((l, sim.plant.model.terrain.clone())),
                 Err(e) => return Ok(Err(e)),
             }
@@ -1069,6 +1088,7 @@ fn main() -> ExitCode {
             split,
             live,
             port,
+            foxglove_port,
         } => {
             let side = if split {
                 split::UpperSide::Split(child_args(
@@ -1080,7 +1100,12 @@ fn main() -> ExitCode {
             } else {
                 split::UpperSide::Local
             };
-            run(&args, compare_torso, live.then_some(port), &side)
+            run(
+                &args,
+                compare_torso,
+                live.then_some((port, foxglove_port)),
+                &side,
+            )
         }
         Command::Lower { listen, run: args } => match skibot_link::parse_addr(&listen) {
             Ok(addr) => run(&args, false, None, &split::UpperSide::Listen(addr)),

@@ -1229,6 +1229,118 @@ fn a_live_run_streams_the_scene_and_the_robot_to_a_viewer() {
     assert!(out.join("summary.json").exists());
 }
 
+/// `--live --foxglove-port 0` also serves the run through the Foxglove SDK's WebSocket server:
+/// a client with Foxglove's subprotocol is told of the topics, subscribes, and gets the robot's
+/// transforms, bodies and state as the run goes (the page's stream drained beside it).
+#[test]
+fn a_live_run_streams_to_a_foxglove_client() {
+    use std::io::{BufRead, BufReader};
+    use tungstenite::client::IntoClientRequest;
+    let d = tmp("live-foxglove");
+    let out = d.join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_skibot"))
+        .args([
+            "run",
+            "--live",
+            "--port",
+            "0",
+            "--foxglove-port",
+            "0",
+            "--quiet",
+        ])
+        .args([
+            "--no-figures",
+            "--set",
+            "sim.duration_s=2",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap());
+    let mut address = |prefix: &str| {
+        let mut line = String::new();
+        lines.read_line(&mut line).unwrap();
+        line.split(prefix)
+            .nth(1)
+            .and_then(|r| r.split([' ', '/']).next())
+            .unwrap_or_else(|| panic!("no {prefix} address in {line:?}"))
+            .to_string()
+    };
+    let fox = address("ws://");
+    let page = address("http://");
+    let mut req = format!("ws://{fox}/").into_client_request().unwrap();
+    req.headers_mut()
+        .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let (mut ws, _) = tungstenite::connect(req).unwrap();
+    // the server's advertisements, then a subscription to each topic
+    let mut topics: std::collections::BTreeMap<u64, String> = Default::default();
+    while topics.len() < 4 {
+        let tungstenite::Message::Text(t) = ws.read().unwrap() else {
+            continue;
+        };
+        let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+        if v["op"] == "advertise" {
+            for c in v["channels"].as_array().unwrap() {
+                topics.insert(
+                    c["id"].as_u64().unwrap(),
+                    c["topic"].as_str().unwrap().into(),
+                );
+            }
+        }
+    }
+    let names: Vec<&str> = topics.values().map(String::as_str).collect();
+    for t in ["/tf", "/skibot/robot", "/skibot/scene", "/skibot/state"] {
+        assert!(names.contains(&t), "{names:?}");
+    }
+    let subs: Vec<serde_json::Value> = topics
+        .keys()
+        .map(|&id| serde_json::json!({"id": id, "channelId": id}))
+        .collect();
+    ws.send(tungstenite::Message::Text(
+        serde_json::json!({"op": "subscribe", "subscriptions": subs})
+            .to_string()
+            .into(),
+    ))
+    .unwrap();
+    // the page starts the run; its stream is drained on a thread
+    let (mut pws, _) = tungstenite::connect(format!("ws://{page}/live")).unwrap();
+    let drain = std::thread::spawn(move || while pws.read().is_ok() {});
+    let mut counts: std::collections::BTreeMap<String, usize> = Default::default();
+    let mut last_t = -1.0;
+    while let Ok(m) = ws.read() {
+        let tungstenite::Message::Binary(b) = m else {
+            continue;
+        };
+        // message data: opcode 1, subscription id (u32), log time (u64), payload
+        assert_eq!(b[0], 1);
+        let sub = u32::from_le_bytes([b[1], b[2], b[3], b[4]]) as u64;
+        let topic = topics[&sub].clone();
+        if topic == "/skibot/state" {
+            let v: serde_json::Value = serde_json::from_slice(&b[13..]).unwrap();
+            let t = v["t"].as_f64().unwrap();
+            assert!(t > last_t && v["cop_ratio"].as_f64().unwrap() < 1.5);
+            last_t = t;
+        }
+        *counts.entry(topic).or_default() += 1;
+    }
+    drain.join().unwrap();
+    assert!(child.wait().unwrap().success());
+    // 2 s at the live view's 30 frames a second (the scene once a second)
+    for t in ["/tf", "/skibot/robot", "/skibot/state"] {
+        assert!(
+            (50..=62).contains(&counts.get(t).copied().unwrap_or(0)),
+            "{counts:?}"
+        );
+    }
+    assert!(
+        (1..=3).contains(&counts.get("/skibot/scene").copied().unwrap_or(0)),
+        "{counts:?}"
+    );
+    assert!(last_t > 1.9, "{last_t}");
+}
+
 /// A run that saves camera and chase frames puts them into run.mcap as
 /// `foxglove.CompressedImage`, one message per saved frame.
 #[test]

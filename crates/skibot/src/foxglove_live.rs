@@ -1,0 +1,169 @@
+//! `skibot run --live --foxglove-port P`: the running simulation also streamed to Foxglove (or
+//! Lichtblick) through the Foxglove SDK's WebSocket server on loopback, with the topics of
+//! `run.mcap` where they apply: `/tf` (`foxglove.FrameTransform`, world to robot),
+//! `/skibot/robot` (`foxglove.SceneUpdate`: the robot's six bodies in its frame),
+//! `/skibot/scene` (`foxglove.SceneUpdate`: the fences on their poles, world frame, once a
+//! second so that a viewer that connects late sees them) and `/skibot/state` (JSON: time,
+//! speed, the true centre of pressure over b_sr, the pelvis roll, the position).
+
+use foxglove::schemas::{
+    Color, CubePrimitive, FrameTransform, Pose, Quaternion, SceneEntity, SceneUpdate, Timestamp,
+    Vector3,
+};
+use foxglove::{Channel, ChannelBuilder, RawChannel, WebSocketServerHandle};
+use std::sync::Arc;
+
+/// The Foxglove side of the live view.
+pub(crate) struct FoxgloveLive {
+    server: WebSocketServerHandle,
+    tf: Channel<FrameTransform>,
+    robot: Channel<SceneUpdate>,
+    scene: Channel<SceneUpdate>,
+    state: Arc<RawChannel>,
+    fences: SceneUpdate,
+    next_scene_t: f64,
+    /// The server's port.
+    pub(crate) port: u16,
+}
+
+fn stamp(t: f64) -> Timestamp {
+    let s = t.max(0.0);
+    Timestamp::new(s.floor() as u32, ((s - s.floor()) * 1e9) as u32)
+}
+
+fn cube(b: &skibot_mcap::BodyBox, centre: [f64; 3]) -> CubePrimitive {
+    let (s, c) = (0.5 * b.roll).sin_cos();
+    CubePrimitive {
+        pose: Some(Pose {
+            position: Some(Vector3 {
+                x: centre[0],
+                y: centre[1],
+                z: centre[2],
+            }),
+            orientation: Some(Quaternion {
+                x: s,
+                y: 0.0,
+                z: 0.0,
+                w: c,
+            }),
+        }),
+        size: Some(Vector3 {
+            x: b.size[0],
+            y: b.size[1],
+            z: b.size[2],
+        }),
+        color: Some(Color {
+            r: b.rgba[0],
+            g: b.rgba[1],
+            b: b.rgba[2],
+            a: b.rgba[3],
+        }),
+    }
+}
+
+impl FoxgloveLive {
+    /// Starts the server on `127.0.0.1:port` (0: any free port) with the scene's fences.
+    pub(crate) fn start(port: u16, scene: &skibot_mcap::Scene) -> anyhow::Result<Self> {
+        let server = foxglove::WebSocketServer::new()
+            .name("skibot")
+            .bind("127.0.0.1", port)
+            .start_blocking()
+            .map_err(|e| anyhow::anyhow!("the Foxglove server on 127.0.0.1:{port}: {e}"))?;
+        let port = server.port();
+        let state = ChannelBuilder::new("/skibot/state")
+            .message_encoding("json")
+            .build_raw()
+            .map_err(|e| anyhow::anyhow!("the Foxglove channel /skibot/state: {e}"))?;
+        let fences = SceneUpdate {
+            deletions: Vec::new(),
+            entities: vec![SceneEntity {
+                frame_id: "world".into(),
+                id: "fences".into(),
+                cubes: scene
+                    .fence_boxes()
+                    .iter()
+                    .map(|(_, b)| cube(b, b.centre))
+                    .collect(),
+                ..Default::default()
+            }],
+        };
+        Ok(Self {
+            server,
+            tf: Channel::new("/tf"),
+            robot: Channel::new("/skibot/robot"),
+            scene: Channel::new("/skibot/scene"),
+            state,
+            fences,
+            next_scene_t: 0.0,
+            port,
+        })
+    }
+
+    /// Logs the tick's frame (called at the live view's rate).
+    pub(crate) fn observe(
+        &mut self,
+        r: &skibot_sim::TickRecord,
+        s: &skibot_sim::Scenario,
+        ground: f64,
+    ) {
+        let c = &r.plant;
+        let tr = &r.truth;
+        let ts = stamp(r.t);
+        if r.t + 1e-9 >= self.next_scene_t {
+            self.next_scene_t = r.t + 1.0;
+            let mut fences = self.fences.clone();
+            for e in &mut fences.entities {
+                e.timestamp = Some(ts);
+            }
+            self.scene.log(&fences);
+        }
+        let (sz, cz) = (0.5 * c.phi).sin_cos();
+        self.tf.log(&FrameTransform {
+            timestamp: Some(ts),
+            parent_frame_id: "world".into(),
+            child_frame_id: "robot".into(),
+            translation: Some(Vector3 {
+                x: c.x,
+                y: c.y,
+                z: ground,
+            }),
+            rotation: Some(Quaternion {
+                x: 0.0,
+                y: 0.0,
+                z: sz,
+                w: cz,
+            }),
+        });
+        let boxes = skibot_mcap::robot_boxes(
+            [c.q[0], c.q[1], c.q[2], c.q[5]],
+            [
+                tr.point[0][0],
+                tr.point[0][1],
+                tr.point[1][0],
+                tr.point[1][1],
+            ],
+            s.ski.length_m,
+            s.robot.torso_length_m,
+        );
+        self.robot.log(&SceneUpdate {
+            deletions: Vec::new(),
+            entities: vec![SceneEntity {
+                timestamp: Some(ts),
+                frame_id: "robot".into(),
+                id: "robot".into(),
+                cubes: boxes.iter().map(|b| cube(b, b.centre)).collect(),
+                ..Default::default()
+            }],
+        });
+        let state = serde_json::json!({
+            "t": r.t, "v": c.v, "cop_ratio": tr.cop_ratio(),
+            "roll": c.q[2], "x": c.x, "y": c.y,
+        });
+        self.state.log(state.to_string().as_bytes());
+    }
+
+    /// Stops the server.
+    pub(crate) fn finish(self) {
+        let _ = self.server.stop();
+    }
+}
