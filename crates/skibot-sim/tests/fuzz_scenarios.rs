@@ -9,45 +9,8 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use skibot_sim::{Scenario, Simulation};
 
-/// Every leaf of a TOML value, with its dotted path (array items as `name[i]`).
-fn leaves(v: &toml::Value, path: &str, out: &mut Vec<String>) {
-    match v {
-        toml::Value::Table(t) => {
-            for (k, x) in t {
-                let p = if path.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{path}.{k}")
-                };
-                leaves(x, &p, out);
-            }
-        }
-        toml::Value::Array(a) if !a.is_empty() => {
-            for (i, x) in a.iter().enumerate() {
-                leaves(x, &format!("{path}[{i}]"), out);
-            }
-        }
-        _ => out.push(path.to_string()),
-    }
-}
-
-fn leaf_mut<'a>(v: &'a mut toml::Value, path: &str) -> Option<&'a mut toml::Value> {
-    let mut cur = v;
-    for part in path.split('.') {
-        let (name, index) = match part.find('[') {
-            Some(i) => (
-                &part[..i],
-                part[i + 1..part.len() - 1].parse::<usize>().ok(),
-            ),
-            None => (part, None),
-        };
-        cur = cur.as_table_mut()?.get_mut(name)?;
-        if let Some(i) = index {
-            cur = cur.as_array_mut()?.get_mut(i)?;
-        }
-    }
-    Some(cur)
-}
+mod common;
+use common::{leaf_mut, leaves};
 
 /// What a user might put in a field: scaled defaults, signs, zero, extremes, the wrong type.
 fn value(original: &toml::Value) -> impl Strategy<Value = toml::Value> {

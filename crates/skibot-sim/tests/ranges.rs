@@ -6,46 +6,8 @@ use std::path::Path;
 
 use skibot_sim::Scenario;
 
-/// Every numeric leaf of a TOML value, with its dotted path (array items as `name[i]`).
-fn numeric_leaves(v: &toml::Value, path: &str, out: &mut Vec<String>) {
-    match v {
-        toml::Value::Table(t) => {
-            for (k, x) in t {
-                let p = if path.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{path}.{k}")
-                };
-                numeric_leaves(x, &p, out);
-            }
-        }
-        toml::Value::Array(a) => {
-            for (i, x) in a.iter().enumerate() {
-                numeric_leaves(x, &format!("{path}[{i}]"), out);
-            }
-        }
-        toml::Value::Float(_) | toml::Value::Integer(_) => out.push(path.to_string()),
-        _ => {}
-    }
-}
-
-fn leaf_mut<'a>(v: &'a mut toml::Value, path: &str) -> Option<&'a mut toml::Value> {
-    let mut cur = v;
-    for part in path.split('.') {
-        let (name, index) = match part.find('[') {
-            Some(i) => (
-                &part[..i],
-                part[i + 1..part.len() - 1].parse::<usize>().ok(),
-            ),
-            None => (part, None),
-        };
-        cur = cur.as_table_mut()?.get_mut(name)?;
-        if let Some(i) = index {
-            cur = cur.as_array_mut()?.get_mut(i)?;
-        }
-    }
-    Some(cur)
-}
+mod common;
+use common::{leaf_mut, leaves};
 
 /// The error for `doc`, or `None` when the scenario is valid.
 fn refusal(doc: &toml::Value) -> Option<String> {
@@ -86,7 +48,14 @@ fn every_number_of_the_default_and_carving_scenarios_has_a_physical_range() {
     ] {
         let base: toml::Value = toml::from_str(&base.to_toml()).expect("the scenario");
         let mut paths = Vec::new();
-        numeric_leaves(&base, "", &mut paths);
+        leaves(&base, "", &mut paths);
+        let mut probe = base.clone();
+        paths.retain(|p| {
+            matches!(
+                leaf_mut(&mut probe, p),
+                Some(toml::Value::Float(_) | toml::Value::Integer(_))
+            )
+        });
         assert!(paths.len() > 150, "{} numeric fields", paths.len());
         seen.extend(paths.iter().cloned());
         for path in &paths {

@@ -134,17 +134,7 @@ impl FoxgloveLive {
                 w: cz,
             }),
         });
-        let boxes = skibot_mcap::robot_boxes(
-            [c.q[0], c.q[1], c.q[2], c.q[5]],
-            [
-                tr.point[0][0],
-                tr.point[0][1],
-                tr.point[1][0],
-                tr.point[1][1],
-            ],
-            s.ski.length_m,
-            s.robot.torso_length_m,
-        );
+        let boxes = crate::live::bodies(r, s);
         self.robot.log(&SceneUpdate {
             deletions: Vec::new(),
             entities: vec![SceneEntity {

@@ -87,17 +87,7 @@ impl Live {
         }
         let c = &r.plant;
         let tr = &r.truth;
-        let boxes = skibot_mcap::robot_boxes(
-            [c.q[0], c.q[1], c.q[2], c.q[5]],
-            [
-                tr.point[0][0],
-                tr.point[0][1],
-                tr.point[1][0],
-                tr.point[1][1],
-            ],
-            s.ski.length_m,
-            s.robot.torso_length_m,
-        );
+        let boxes = bodies(r, s);
         // in the robot's frame the bodies are in its lateral plane: y, z and the roll
         let boxes: Vec<[f64; 9]> = boxes
             .iter()
@@ -135,6 +125,26 @@ impl Live {
             let _ = t.join();
         }
     }
+}
+
+/// The robot's six bodies at the tick, in its frame (x forward, y left, z up), from the true
+/// configuration: what the page and Foxglove both draw.
+pub(crate) fn bodies(
+    r: &skibot_sim::TickRecord,
+    s: &skibot_sim::Scenario,
+) -> [skibot_mcap::BodyBox; 6] {
+    let (c, tr) = (&r.plant, &r.truth);
+    skibot_mcap::robot_boxes(
+        [c.q[0], c.q[1], c.q[2], c.q[5]],
+        [
+            tr.point[0][0],
+            tr.point[0][1],
+            tr.point[1][0],
+            tr.point[1][1],
+        ],
+        s.ski.length_m,
+        s.robot.torso_length_m,
+    )
 }
 
 /// A box as the page reads it: three placement numbers, its size, its colour.
