@@ -62,18 +62,19 @@ fn cube(b: &skibot_mcap::BodyBox, centre: [f64; 3]) -> CubePrimitive {
 }
 
 impl FoxgloveLive {
-    /// Starts the server on `127.0.0.1:port` (0: any free port) with the scene's fences.
-    pub(crate) fn start(port: u16, scene: &skibot_mcap::Scene) -> anyhow::Result<Self> {
+    /// Starts the server on `127.0.0.1:port` (0: any free port) with the scene's fences; why
+    /// not (the port taken), in words.
+    pub(crate) fn start(port: u16, scene: &skibot_mcap::Scene) -> Result<Self, String> {
         let server = foxglove::WebSocketServer::new()
             .name("skibot")
             .bind("127.0.0.1", port)
             .start_blocking()
-            .map_err(|e| anyhow::anyhow!("the Foxglove server on 127.0.0.1:{port}: {e}"))?;
+            .map_err(|e| format!("--foxglove-port {port}: {e}"))?;
         let port = server.port();
         let state = ChannelBuilder::new("/skibot/state")
             .message_encoding("json")
             .build_raw()
-            .map_err(|e| anyhow::anyhow!("the Foxglove channel /skibot/state: {e}"))?;
+            .map_err(|e| format!("the Foxglove channel /skibot/state: {e}"))?;
         let fences = SceneUpdate {
             deletions: Vec::new(),
             entities: vec![SceneEntity {

@@ -774,9 +774,12 @@ fn run(
             let msg = with_scene(&s, &sim.plant.model.terrain, live::scene_message);
             let foxglove = match foxglove_port {
                 Some(p) => {
-                    let f = with_scene(&s, &sim.plant.model.terrain, |scene| {
+                    let f = match with_scene(&s, &sim.plant.model.terrain, |scene| {
                         foxglove_live::FoxgloveLive::start(p, scene)
-                    })?;
+                    }) {
+                        Ok(f) => f,
+                        Err(e) => return Ok(Err(Invalid(e))),
+                    };
                     println!(
                         "Foxglove: ws://127.0.0.1:{} (open a connection in Foxglove)",
                         f.port

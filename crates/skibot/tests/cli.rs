@@ -1341,6 +1341,27 @@ fn a_live_run_streams_to_a_foxglove_client() {
     assert!(last_t > 1.9, "{last_t}");
 }
 
+/// A Foxglove port that is taken is refused naming it, before the run starts.
+#[test]
+fn a_taken_foxglove_port_is_refused_by_name() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    let out = tmp("foxglove-taken");
+    let o = skibot(&[
+        "run",
+        "--live",
+        "--foxglove-port",
+        &port,
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(&format!("--foxglove-port {port}")), "{err}");
+    assert!(!out.join("summary.json").exists());
+}
+
 /// A run that saves camera and chase frames puts them into run.mcap as
 /// `foxglove.CompressedImage`, one message per saved frame.
 #[test]
