@@ -77,8 +77,9 @@ pub struct NavParams {
     pub max_edging_deg: f64,
     /// `planned`: distance kept between the line and the fence's end at a gate, m (0.5).
     pub line_clearance_m: f64,
-    /// `planned`: the least distance between the line and the fence's end, m (0.25: the outer
-    /// ski 0.1 m from the fence). Where the line at `line_clearance_m` would ask for turns
+    /// `planned`: the least distance between the line and the fence's end, m (0.35: the outer
+    /// ski 0.2 m from the fence, room for the gate estimate's error; chosen on tuning seeds
+    /// among 0.15-0.5 with geometric and vision perception, docs/robustness.md). Where the line at `line_clearance_m` would ask for turns
     /// tighter than the robot's (its margins at its speed), the passing point moves toward the
     /// fence, by steps, down to this.
     pub min_line_clearance_m: f64,
@@ -115,7 +116,7 @@ impl Default for NavParams {
             circle_gain_heading: 0.3,
             max_edging_deg: 10.0,
             line_clearance_m: 0.5,
-            min_line_clearance_m: 0.25,
+            min_line_clearance_m: 0.35,
             preview_s: 0.6,
             lookahead_s: 1.0,
             lookahead_min_m: 3.0,
