@@ -153,8 +153,9 @@ impl FoxgloveLive {
         self.state.log(state.to_string().as_bytes());
     }
 
-    /// Stops the server.
+    /// Stops the server once the clients have been sent what was logged (a graceful shutdown:
+    /// dropping the handle would cut the last messages off).
     pub(crate) fn finish(self) {
-        let _ = self.server.stop();
+        self.server.stop().wait_blocking();
     }
 }
