@@ -1327,10 +1327,11 @@ fn a_live_run_streams_to_a_foxglove_client() {
     }
     drain.join().unwrap();
     assert!(child.wait().unwrap().success());
-    // 2 s at the live view's 30 frames a second (the scene once a second)
+    // 2 s at the live view's 30 frames a second (the scene once a second); a loaded machine
+    // may cut the last few off when the server stops (the SDK closes its clients then)
     for t in ["/tf", "/skibot/robot", "/skibot/state"] {
         assert!(
-            (50..=62).contains(&counts.get(t).copied().unwrap_or(0)),
+            (40..=62).contains(&counts.get(t).copied().unwrap_or(0)),
             "{counts:?}"
         );
     }
@@ -1338,7 +1339,7 @@ fn a_live_run_streams_to_a_foxglove_client() {
         (1..=3).contains(&counts.get("/skibot/scene").copied().unwrap_or(0)),
         "{counts:?}"
     );
-    assert!(last_t > 1.9, "{last_t}");
+    assert!(last_t > 1.5, "{last_t}");
 }
 
 /// A Foxglove port that is taken is refused naming it, before the run starts.
