@@ -1,4 +1,6 @@
-//! Rendering and detecting one 320 x 200 frame of the default course.
+//! Rendering and detecting one 320 x 200 frame of the default course, and detecting on the
+//! frames of the Blender set in the repository (`assets/vision-set`, the frames the OpenCV
+//! baseline of `tools/vision_opencv_baseline.py` is timed on).
 //! Run: `cargo bench -p skibot-vision --bench frame`.
 
 use skibot_vision::{
@@ -54,6 +56,47 @@ fn detect_frame(bencher: divan::Bencher) {
     bencher.bench_local(|| {
         det.detect(&img, &cam, &mut out);
         out.len()
+    });
+}
+
+/// The detector on each frame of the Blender tuning set in turn (decoded once, each with its
+/// own camera roll and pitch): the time per frame is this bench's over the frames' count.
+#[divan::bench(sample_count = 20)]
+fn detect_blender_set(bencher: divan::Bencher) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/vision-set");
+    let text = std::fs::read_to_string(dir.join("truth.json")).expect("the set's truth.json");
+    let set: skibot_vision::eval::ImageSet = serde_json::from_str(&text).expect("the set");
+    let frames: Vec<(Image, Camera)> = set
+        .frames
+        .iter()
+        .map(|f| {
+            let img = skibot_vision::io::read(&dir.join(&f.image)).expect("a frame");
+            let c = &f.camera;
+            let params = CameraParams {
+                width: c.width,
+                height: c.height,
+                fov_deg: c.fov_deg,
+                pitch_deg: c.pitch_deg,
+            };
+            let pose = Pose {
+                position: [0.0; 3],
+                heading: 0.0,
+                pitch: c.pitch_deg.to_radians(),
+                roll: c.roll_deg.to_radians(),
+            };
+            (img, Camera::new(&params, pose))
+        })
+        .collect();
+    let mut det = Detector::new(&DetectorParams::default());
+    let mut out = Vec::new();
+    println!("detect_blender_set: {} frames a pass", frames.len());
+    bencher.bench_local(|| {
+        let mut n = 0;
+        for (img, cam) in &frames {
+            det.detect(img, cam, &mut out);
+            n += out.len();
+        }
+        n
     });
 }
 
