@@ -79,9 +79,9 @@ pub struct NavParams {
     pub line_clearance_m: f64,
     /// `planned`: the least distance between the line and the fence's end, m (0.35: the outer
     /// ski 0.2 m from the fence, room for the gate estimate's error; chosen on tuning seeds
-    /// among 0.15-0.5 with geometric and vision perception, docs/robustness.md). Where the line at `line_clearance_m` would ask for turns
-    /// tighter than the robot's (its margins at its speed), the passing point moves toward the
-    /// fence, by steps, down to this.
+    /// among 0.15-0.5 with geometric and vision perception, docs/robustness.md). Where the line
+    /// at `line_clearance_m` would ask for turns tighter than the robot's (its margins at its
+    /// speed), the passing point moves toward the fence, by steps, down to this.
     pub min_line_clearance_m: f64,
     /// `planned`: the line's curvature is fed forward from the pose predicted this far ahead, s
     /// (0.6: about the lower level's lag from a new curvature command to the ski's turn).
@@ -638,18 +638,13 @@ impl Navigator {
                     _ => self.p.line_clearance_m,
                 };
                 let (lo, hi) = (self.p.min_line_clearance_m.min(widest), widest);
-                let mut chosen = None;
-                for j in 0..=CLEARANCE_STEPS {
-                    let c = hi - (hi - lo) * j as f64 / CLEARANCE_STEPS as f64;
-                    let (b, nxt, hb, k) = self.pass_at(prev, ci, next, c, kmax);
-                    chosen = Some((b, nxt, hb, c));
-                    if k <= kmax || hi - lo < 1e-9 {
-                        break;
-                    }
+                let (mut c, mut j) = (hi, 0);
+                let (mut b, mut nxt, mut hb, mut k) = self.pass_at(prev, ci, next, c, kmax);
+                while k > kmax && j < CLEARANCE_STEPS && hi - lo >= 1e-9 {
+                    j += 1;
+                    c = hi - (hi - lo) * j as f64 / CLEARANCE_STEPS as f64;
+                    (b, nxt, hb, k) = self.pass_at(prev, ci, next, c, kmax);
                 }
-                let Some((b, nxt, hb, c)) = chosen else {
-                    return 0.0;
-                };
                 self.aim_clearance = Some((ci, c));
                 self.line.biarc(prev, self.prev_heading, b, hb);
                 // (the gate after next unknown, the next is passed as this one is)

@@ -112,28 +112,58 @@ struct PairTry {
     /// The passing point tried, and the speed expected there.
     p: [f64; 2],
     v_end: f64,
-    /// For the reason: the across distance needed and reached, the speed, the limit.
+    /// For the reason: the fence clearance tried, the across distance needed and reached.
+    clearance: f64,
     dx: f64,
     dy: f64,
     reach_y: f64,
 }
 
-impl PairTry {
-    /// The pair from `prev` (speed `v`) to the passing point `p`.
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        model: &RobotModel,
-        controller: &LowLevelController,
-        s: &Scenario,
-        terrain: &Terrain,
-        prev: [f64; 2],
-        p: [f64; 2],
-        v: f64,
-        lc: f64,
-        max_edge: f64,
-        g: f64,
-        k_drag: f64,
-    ) -> Self {
+/// What every pair of one course is assessed with: the robot's own model and controller, the
+/// scenario's navigation stance and deepest edging, gravity and drag.
+struct Assessor<'a> {
+    s: &'a Scenario,
+    terrain: &'a Terrain,
+    model: RobotModel,
+    controller: LowLevelController,
+    lc: f64,
+    max_edge: f64,
+    g: f64,
+    k_drag: f64,
+}
+
+impl<'a> Assessor<'a> {
+    fn new(s: &'a Scenario, terrain: &'a Terrain) -> Self {
+        let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
+        let controller = LowLevelController::new(&model, &s.control, 1.0 / s.rates.control_hz);
+        let k_drag = 0.5 * s.snow.air_density_kgm3 * s.snow.drag_area_m2 / model.body.total_mass;
+        let lc = s.navigation.stance_height_m;
+        let max_edge = s
+            .navigation
+            .max_edging_deg
+            .to_radians()
+            .min(model.max_inclination(lc));
+        Self {
+            s,
+            terrain,
+            model,
+            controller,
+            lc,
+            max_edge,
+            g: s.snow.gravity_mps2,
+            k_drag,
+        }
+    }
+
+    /// The pair from `prev` (speed `v`) to gate `gate`'s passing point `clearance` beyond its
+    /// fence's end.
+    fn pair(&self, gate: usize, prev: [f64; 2], v: f64, clearance: f64) -> PairTry {
+        let (s, terrain, model, controller) = (self.s, self.terrain, &self.model, &self.controller);
+        let (lc, max_edge, g, k_drag) = (self.lc, self.max_edge, self.g, self.k_drag);
+        let c = &s.course;
+        let gt = &c.gates[gate];
+        let pass = 0.5 * s.navigation.fence_width_m + clearance;
+        let p = [gt.x_m, gt.y_m + gt.color.passing_side(c.flip_sides) * pass];
         let (dx, dy) = (p[0] - prev[0], (p[1] - prev[1]).abs());
         // the slope along the pair (the base surface's fall between the two points)
         let h0 = terrain.base_height(prev[0], prev[1]);
@@ -188,9 +218,9 @@ impl PairTry {
         } else {
             dx / (2.0 * th.sin().max(1e-9))
         };
-        Self {
+        PairTry {
             pair: PairFeasibility {
-                gate: 0,
+                gate,
                 speed_mps: v_turn,
                 needed_radius_m: needed,
                 robot_radius_m: r_robot,
@@ -200,14 +230,18 @@ impl PairTry {
             },
             p,
             v_end,
+            clearance,
             dx,
             dy,
             reach_y,
         }
     }
+}
 
-    /// Why the pair ending at gate `i` cannot be skied.
-    fn reason(&self, i: usize) -> String {
+impl PairTry {
+    /// Why the pair cannot be skied.
+    fn reason(&self) -> String {
+        let i = self.pair.gate;
         let what = match self.pair.limit {
             TurnLimit::Edging => "the carving radius at navigation's deepest edging",
             TurnLimit::Margins => "the inclination margins",
@@ -217,8 +251,8 @@ impl PairTry {
             format!("gate {i} is not below the one before it")
         } else {
             format!(
-                "gate {i}: the line from the previous passing point needs {:.2} m across in {:.1} m at up to {:.1} m/s (passing the fence at navigation.min_line_clearance_m); turns of {:.1} m ({what}) with a {:.1} m edge change reach {:.2} m",
-                self.dy, self.dx, self.pair.speed_mps, self.pair.robot_radius_m, self.pair.edge_change_m, self.reach_y
+                "gate {i}: the line from the previous passing point needs {:.2} m across in {:.1} m at up to {:.1} m/s (passing the fence's end {:.2} m off); turns of {:.1} m ({what}) with a {:.1} m edge change reach {:.2} m",
+                self.dy, self.dx, self.pair.speed_mps, self.clearance, self.pair.robot_radius_m, self.pair.edge_change_m, self.reach_y
             )
         }
     }
@@ -230,58 +264,30 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
     if gates.is_empty() {
         return None;
     }
-    let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
-    let controller = LowLevelController::new(&model, &s.control, 1.0 / s.rates.control_hz);
-    let g = s.snow.gravity_mps2;
-    let mass = model.body.total_mass;
-    let k_drag = 0.5 * s.snow.air_density_kgm3 * s.snow.drag_area_m2 / mass;
+    let assessor = Assessor::new(s, terrain);
     let nav = &s.navigation;
-    let lc = nav.stance_height_m;
-    let reach = model.max_inclination(lc);
-    let max_edge = nav.max_edging_deg.to_radians().min(reach);
     // where navigation's line passes, by the fence it believes in: at line_clearance_m, or
     // where that line is tighter than the robot turns, as near as min_line_clearance_m
-    let pass_wide = 0.5 * nav.fence_width_m + nav.line_clearance_m;
-    let pass_near = 0.5 * nav.fence_width_m + nav.min_line_clearance_m.min(nav.line_clearance_m);
+    let (wide, near) = (
+        nav.line_clearance_m,
+        nav.min_line_clearance_m.min(nav.line_clearance_m),
+    );
     let c = &s.course;
     let mut prev = [c.start_x_m, c.start_y_m];
     let mut v = c.start_speed_mps;
     let mut pairs = Vec::with_capacity(gates.len());
     let mut reason = String::new();
-    for (i, gate) in gates.iter().enumerate() {
-        let pass_point = |pass: f64| {
-            [
-                gate.x_m,
-                gate.y_m + gate.color.passing_side(c.flip_sides) * pass,
-            ]
-        };
-        let one = |pass: f64| {
-            PairTry::new(
-                &model,
-                &controller,
-                s,
-                terrain,
-                prev,
-                pass_point(pass),
-                v,
-                lc,
-                max_edge,
-                g,
-                k_drag,
-            )
-        };
-        let mut t = one(pass_wide);
-        if !t.pair.feasible && pass_near < pass_wide {
-            t = one(pass_near);
+    for i in 0..gates.len() {
+        let mut t = assessor.pair(i, prev, v, wide);
+        if !t.pair.feasible && near < wide {
+            t = assessor.pair(i, prev, v, near);
         }
         if !t.pair.feasible && reason.is_empty() {
-            reason = t.reason(i);
+            reason = t.reason();
         }
-        let mut pair = t.pair;
-        pair.gate = i;
-        pairs.push(pair);
         prev = t.p;
         v = t.v_end;
+        pairs.push(t.pair);
     }
     Some(Feasibility {
         feasible: reason.is_empty(),

@@ -229,12 +229,12 @@ impl Skier<'_> {
                 && b.k1.abs() <= kmax + 1e-9
                 && b.k2.abs() <= kmax + 1e-9
         };
-        // the straight edge change shifts the second arc along the junction's heading: the
-        // biarc is aimed short of p1 by it, until the shift it is aimed by is the one it needs
-        // (the junction's heading and the straight both settled; a few passes)
         // the sine of the slope where the join starts
         let grad = self.terrain.base_gradient(at.p[0], at.p[1]);
         let fall = grad[0].hypot(grad[1]) / (1.0 + grad[0] * grad[0] + grad[1] * grad[1]).sqrt();
+        // the straight edge change shifts the second arc along the junction's heading: the
+        // biarc is aimed short of p1 by it, until the shift it is aimed by is the one it needs
+        // (the junction's heading and the straight both settled; a few passes)
         let mut b = Biarc::new(at.p, at.h, p1, h1);
         let mut straight = 0.0;
         let mut aimed: Option<(f64, f64)> = None;

@@ -4,6 +4,7 @@
 //! expected roll, `theta + q3 + psi`), plus the GPS speed for the size filter. Also the chase
 //! view, the paper's environment camera (fig. 11), drawn from the true pose.
 
+use nalgebra::Vector3;
 use skibot_model::dof;
 use skibot_model::Vec2;
 use skibot_perception::VisionPerceiver;
@@ -248,101 +249,38 @@ fn push_box(
     eye: [f64; 3],
     out: &mut Vec<Quad>,
 ) {
-    let sub = |p: [f64; 3], q: [f64; 3]| [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-    let dot = |p: [f64; 3], q: [f64; 3]| p[0] * q[0] + p[1] * q[1] + p[2] * q[2];
-    let cross = |p: [f64; 3], q: [f64; 3]| {
-        [
-            p[1] * q[2] - p[2] * q[1],
-            p[2] * q[0] - p[0] * q[2],
-            p[0] * q[1] - p[1] * q[0],
-        ]
-    };
-    let unit = |p: [f64; 3]| {
-        let n = dot(p, p).sqrt().max(1e-12);
-        [p[0] / n, p[1] / n, p[2] / n]
-    };
-    let axis = sub(b, a);
-    let u = unit(axis);
-    let k = dot(across, u);
-    let v = unit([
-        across[0] - k * u[0],
-        across[1] - k * u[1],
-        across[2] - k * u[2],
-    ]);
-    let n = cross(u, v);
-    let (hw, ht) = (0.5 * w, 0.5 * t);
-    let corner = |end: [f64; 3], sv: f64, sn: f64| {
-        [
-            end[0] + sv * hw * v[0] + sn * ht * n[0],
-            end[1] + sv * hw * v[1] + sn * ht * n[1],
-            end[2] + sv * hw * v[2] + sn * ht * n[2],
-        ]
-    };
-    // the four long faces (normal +-v, +-n) and the two ends (normal +-u)
-    let faces: [([f64; 3], [[f64; 3]; 4]); 6] = [
-        (
-            v,
-            [
-                corner(a, 1.0, -1.0),
-                corner(b, 1.0, -1.0),
-                corner(b, 1.0, 1.0),
-                corner(a, 1.0, 1.0),
-            ],
-        ),
-        (
-            [-v[0], -v[1], -v[2]],
-            [
-                corner(a, -1.0, -1.0),
-                corner(a, -1.0, 1.0),
-                corner(b, -1.0, 1.0),
-                corner(b, -1.0, -1.0),
-            ],
-        ),
-        (
-            n,
-            [
-                corner(a, -1.0, 1.0),
-                corner(a, 1.0, 1.0),
-                corner(b, 1.0, 1.0),
-                corner(b, -1.0, 1.0),
-            ],
-        ),
-        (
-            [-n[0], -n[1], -n[2]],
-            [
-                corner(a, -1.0, -1.0),
-                corner(b, -1.0, -1.0),
-                corner(b, 1.0, -1.0),
-                corner(a, 1.0, -1.0),
-            ],
-        ),
-        (
-            u,
-            [
-                corner(b, -1.0, -1.0),
-                corner(b, -1.0, 1.0),
-                corner(b, 1.0, 1.0),
-                corner(b, 1.0, -1.0),
-            ],
-        ),
-        (
-            [-u[0], -u[1], -u[2]],
-            [
-                corner(a, -1.0, -1.0),
-                corner(a, 1.0, -1.0),
-                corner(a, 1.0, 1.0),
-                corner(a, -1.0, 1.0),
-            ],
-        ),
-    ];
-    for (normal, corners) in faces {
-        let face_centre = [
-            0.25 * (corners[0][0] + corners[1][0] + corners[2][0] + corners[3][0]),
-            0.25 * (corners[0][1] + corners[1][1] + corners[2][1] + corners[3][1]),
-            0.25 * (corners[0][2] + corners[1][2] + corners[2][2] + corners[3][2]),
-        ];
-        if dot(normal, sub(eye, face_centre)) > 0.0 {
-            out.push(Quad { corners, color });
+    let (a, b, across, eye) = (
+        Vector3::from(a),
+        Vector3::from(b),
+        Vector3::from(across),
+        Vector3::from(eye),
+    );
+    let u = (b - a).normalize();
+    let v = (across - u * across.dot(&u)).normalize();
+    let n = u.cross(&v);
+    let mid = 0.5 * (a + b);
+    // the box's three axes with its half extents along them
+    let axes = [(u, 0.5 * (b - a).norm()), (v, 0.5 * w), (n, 0.5 * t)];
+    for i in 0..3 {
+        let (d, e) = axes[i];
+        let (p, ep) = axes[(i + 1) % 3];
+        let (q, eq) = axes[(i + 2) % 3];
+        for s in [1.0, -1.0] {
+            // the face whose outward normal is s d
+            let c = mid + d * (s * e);
+            if (d * s).dot(&(eye - c)) <= 0.0 {
+                continue;
+            }
+            let corner = |sp: f64, sq: f64| (c + p * (sp * ep) + q * (sq * eq)).into();
+            out.push(Quad {
+                corners: [
+                    corner(-1.0, -1.0),
+                    corner(1.0, -1.0),
+                    corner(1.0, 1.0),
+                    corner(-1.0, 1.0),
+                ],
+                color,
+            });
         }
     }
 }
