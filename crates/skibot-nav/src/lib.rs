@@ -497,6 +497,9 @@ pub struct Navigator {
     aim_clearance: Option<(usize, f64)>,
     /// `planned`: the line, sampled.
     line: Polyline,
+    /// How far perception sees gates, m: a gate after the current one that would be within it
+    /// and is not seen is taken not to be there.
+    sight_m: f64,
 }
 
 fn side(color: FenceColor, flip: bool) -> f64 {
@@ -510,13 +513,15 @@ fn side(color: FenceColor, flip: bool) -> f64 {
 
 impl Navigator {
     /// A navigator starting from the known start pose; `flip_sides` keeps blue fences on the
-    /// skier's right and red on its left (the course's rule).
+    /// skier's right and red on its left (the course's rule); `sight_m` is how far perception
+    /// sees gates.
     pub fn new(
         p: &NavParams,
         model: &RobotModel,
         start: [f64; 2],
         heading: f64,
         flip_sides: bool,
+        sight_m: f64,
     ) -> Self {
         Self {
             p: p.clone(),
@@ -539,6 +544,7 @@ impl Navigator {
             aim: None,
             aim_clearance: None,
             line: Polyline::default(),
+            sight_m,
         }
     }
 
@@ -567,7 +573,19 @@ impl Navigator {
         let b = self.passing_point(ci, clearance);
         let nxt = match next {
             Some(ni) => self.passing_point(ni, clearance),
-            None => [2.0 * b[0] - prev[0], prev[1]],
+            None => {
+                // unseen: one at the same spacing back on the previous side, unless perception
+                // would see it from here, in which case there is none and the line leaves
+                // straight on
+                let phantom = [2.0 * b[0] - prev[0], prev[1]];
+                let seen_from_here =
+                    (phantom[0] - self.x).hypot(phantom[1] - self.y) < self.sight_m;
+                if seen_from_here {
+                    [2.0 * b[0] - prev[0], 2.0 * b[1] - prev[1]]
+                } else {
+                    phantom
+                }
+            }
         };
         let chord = (nxt[1] - prev[1]).atan2(nxt[0] - prev[0]);
         let tightest = |h: f64| {
@@ -1022,5 +1040,51 @@ mod biarc_tests {
             .abs()
                 < 1e-9
         );
+    }
+}
+
+#[cfg(test)]
+mod last_gate_tests {
+    use super::*;
+    use skibot_model::{MotorParams, RobotParams, SkiParams};
+
+    /// A navigator that knows one red gate at (12, 1.5), placed at `at`.
+    fn navigator(at: [f64; 2], sight_m: f64) -> Navigator {
+        let m = RobotModel::new(
+            &RobotParams::default(),
+            &SkiParams::default(),
+            &MotorParams::default(),
+        );
+        let mut n = Navigator::new(&NavParams::default(), &m, [0.0, 0.0], 0.0, false, sight_m);
+        n.landmarks[0] = Landmark {
+            x: 12.0,
+            y: 1.5,
+            color: FenceColor::Red,
+            n: 10,
+            weight: 1.0,
+            passed: false,
+        };
+        n.count = 1;
+        (n.x, n.y) = (at[0], at[1]);
+        n
+    }
+
+    #[test]
+    fn a_gate_after_the_last_is_assumed_only_where_perception_would_not_see_it() {
+        // far from the gate, the one after it could be out of sight: assumed 12 m on, back on
+        // the start's side, so the line passes the gate along the fall line
+        let far = navigator([0.0, 0.0], 20.0);
+        let (b, nxt, h, _) = far.pass_at([0.0, 0.0], 0, None, 0.5, 1.0);
+        assert!(b[1] > 1.5, "passed on the red fence's left: {b:?}");
+        assert_eq!(nxt, [24.0, 0.0]);
+        assert!(h.abs() < 1e-9, "{h}");
+        // near it, that gate would be in sight and is not there: the line leaves straight on
+        let near = navigator([8.0, 1.0], 20.0);
+        let (b, nxt, h, _) = near.pass_at([0.0, 0.0], 0, None, 0.5, 1.0);
+        assert!((nxt[1] - 2.0 * b[1]).abs() < 1e-9, "{nxt:?}");
+        assert!((h - b[1].atan2(b[0])).abs() < 1e-9, "{h}");
+        // with a short sight, the same pose still assumes one
+        let short = navigator([8.0, 1.0], 5.0);
+        assert_eq!(short.pass_at([0.0, 0.0], 0, None, 0.5, 1.0).1, [24.0, 0.0]);
     }
 }

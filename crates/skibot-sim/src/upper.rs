@@ -81,6 +81,7 @@ impl LocalUpper {
                 [c.start_x_m, c.start_y_m],
                 c.start_heading_deg.to_radians(),
                 c.flip_sides,
+                s.perception.range_m,
             ),
         }
     }
