@@ -71,6 +71,22 @@ pub struct ControlParams {
     /// correction of the model ZMP (the measured ZMP in the loop), Hz (0.5; 0 leaves the margins
     /// on the model alone).
     pub margin_bias_hz: f64,
+    /// The margins leave room for this multiple of the measured ZMP's recent swing (2; 0: the
+    /// paper's fixed margins; 1 would keep the static ZMP plus the largest swing of the last
+    /// `margin_swing_decay_s` within `margin_zmp_fraction`, but the force sensors' filters
+    /// see about half of the quick swing). The swing is what the force sensors measure above
+    /// `margin_swing_hz`: bumps felt at speed, which grow with it. Chosen on seeds 500-529 of
+    /// the robustness rows among 1, 2 and 3 (docs/robustness.md).
+    pub margin_swing_reserve: f64,
+    /// The swing is the measured ZMP less its part slower than this, Hz (2).
+    pub margin_swing_hz: f64,
+    /// The swing's envelope decays with this time constant, s (1; on the tuning seeds 2 and 3
+    /// held the 10 degree slope's worst CoP lower, 0.66 against 1.0, but cost a generated
+    /// course its gate).
+    pub margin_swing_decay_s: f64,
+    /// The reserve never takes the margins below this fraction of `b_sr` (0.25), so the robot
+    /// still turns.
+    pub margin_min_fraction: f64,
     /// Largest rate of change of the commanded inclination acceleration, rad/s^3 (300): a smooth
     /// acceleration the motion controllers can follow, so that the ZMP the model predicts is the
     /// one the robot makes.
@@ -165,6 +181,10 @@ impl Default for ControlParams {
             stability_threshold: 0.75,
             margin_zmp_fraction: 0.5,
             margin_bias_hz: 0.5,
+            margin_swing_reserve: 2.0,
+            margin_swing_hz: 2.0,
+            margin_swing_decay_s: 1.0,
+            margin_min_fraction: 0.25,
             max_inclination_jerk: 300.0,
             accel_zmp_fraction: 0.6,
             margin_update_hz: 25.0,
@@ -221,6 +241,25 @@ impl ControlParams {
             1.0,
         );
         c.positive(&f("max_inclination_jerk"), self.max_inclination_jerk, 1e5);
+        c.within(
+            &f("margin_swing_reserve"),
+            self.margin_swing_reserve,
+            0.0,
+            10.0,
+        );
+        c.positive(&f("margin_swing_hz"), self.margin_swing_hz, FILTER_HZ_MAX);
+        c.within(
+            &f("margin_swing_decay_s"),
+            self.margin_swing_decay_s,
+            1e-3,
+            1e3,
+        );
+        c.within(
+            &f("margin_min_fraction"),
+            self.margin_min_fraction,
+            0.0,
+            1.0,
+        );
         c.positive(&f("margin_update_hz"), self.margin_update_hz, FILTER_HZ_MAX);
         c.non_negative(&f("margin_bias_hz"), self.margin_bias_hz, FILTER_HZ_MAX);
         c.within(
@@ -283,6 +322,7 @@ impl ControlParams {
             ("margin_update_hz", self.margin_update_hz),
             ("zmp_observer_hz", self.zmp_observer_hz),
             ("margin_bias_hz", self.margin_bias_hz),
+            ("margin_swing_hz", self.margin_swing_hz),
             ("force_filter_hz", self.force_filter_hz),
             ("level_cutoff_hz", self.level_cutoff_hz),
         ] {
@@ -354,6 +394,13 @@ pub struct LowLevelController {
     zmp_bias: f64,
     margin_bias: f64,
     a_margin_bias: f64,
+    /// The measured ZMP ratio's slow part, its swing's envelope, and the margin fraction they
+    /// leave.
+    swing_lp: f64,
+    swing: f64,
+    a_swing: f64,
+    swing_decay: f64,
+    margin_limit: f64,
     last_model_dev: f64,
     theta_ref: f64,
     a_force: f64,
@@ -427,6 +474,11 @@ impl LowLevelController {
             } else {
                 0.0
             },
+            swing_lp: 0.0,
+            swing: 0.0,
+            a_swing: lowpass_alpha(p.margin_swing_hz, dt),
+            swing_decay: (-dt / p.margin_swing_decay_s).exp(),
+            margin_limit: p.margin_zmp_fraction,
             last_model_dev: 0.0,
             theta_ref: 0.0,
             a_force: lowpass_alpha(p.force_filter_hz, dt),
@@ -499,7 +551,7 @@ impl LowLevelController {
     /// leans; the margins are the band nearest to the inclination asked for, `target`.
     pub fn inclination_margins(&self, lc: f64, target: f64) -> [f64; 2] {
         let reach = self.model.max_inclination(lc);
-        let limit = self.p.margin_zmp_fraction;
+        let limit = self.margin_limit;
         const N: usize = 24;
         let step = 2.0 * reach / N as f64;
         let mut ratio = [0.0; N + 1];
@@ -649,6 +701,17 @@ impl LowLevelController {
             let err = ratio * b_meas - self.last_model_dev;
             self.zmp_bias += self.a_obs * (err - self.zmp_bias);
         }
+        // the measured ZMP's swing (its quick part), held as a decaying envelope: the margins
+        // leave room for it
+        if self.started && f_sum > 0.3 * weight {
+            let ratio = ((force[0] - force[1]) / f_sum).clamp(-1.0, 1.0);
+            self.swing_lp += self.a_swing * (ratio - self.swing_lp);
+            self.swing = (self.swing * self.swing_decay).max((ratio - self.swing_lp).abs());
+        } else if !self.started && f_sum > 0.0 {
+            self.swing_lp = ((force[0] - force[1]) / f_sum).clamp(-1.0, 1.0);
+        }
+        self.margin_limit = (p.margin_zmp_fraction - p.margin_swing_reserve * self.swing)
+            .max(p.margin_min_fraction.min(p.margin_zmp_fraction));
         self.margin_bias += self.a_margin_bias * (self.zmp_bias - self.margin_bias);
         let mut flags = 0u8;
         // desired inclination from the desired radius
@@ -1010,5 +1073,47 @@ mod tests {
         );
         // at speed the carving band does not reach upright: the turn must be entered
         assert!(fast[1][0] > 0.05, "{fast:?}");
+    }
+
+    #[test]
+    fn margins_leave_room_for_the_measured_zmps_swing() {
+        // standing upright at 4 m/s with the knees at the nominal stance: once with steady ski
+        // forces, once with forces that swing 30 % against each other at 20 Hz (bumps felt at
+        // speed): the swing narrows the margins, against steady forces and against the same
+        // swing without the reserve
+        let run = |swing: f64, reserve: f64| {
+            let mut c = controller(ControlParams {
+                margin_swing_reserve: reserve,
+                ..Default::default()
+            });
+            let q = c.model.legs.knee_angle(0.3);
+            let w = c.model.body.total_mass * 9.81;
+            let mut m = [0.0; 2];
+            for k in 0..2000 {
+                let t = k as f64 * 1e-3;
+                let d = swing * (std::f64::consts::TAU * 20.0 * t).sin();
+                let s = SensorFrame {
+                    t,
+                    encoders: [q, q, 0.0],
+                    force: [0.5 * w * (1.0 + d), 0.5 * w * (1.0 - d)],
+                    gps_speed: 4.0,
+                    gps_time: 0.0,
+                    gps_fresh: true,
+                    ..Default::default()
+                };
+                let cmd = LowerCommand {
+                    curvature: 0.1,
+                    stance_height: 0.3,
+                    ..Default::default()
+                };
+                m = c.step(&s, &cmd).1.margin;
+            }
+            m[1] - m[0]
+        };
+        let (steady, swinging, paper) = (run(0.0, 2.0), run(0.3, 2.0), run(0.3, 0.0));
+        assert!(
+            swinging < 0.9 * steady && swinging < 0.9 * paper,
+            "{swinging} vs {steady} steady and {paper} without the reserve"
+        );
     }
 }

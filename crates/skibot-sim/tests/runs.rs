@@ -162,9 +162,11 @@ fn divergence(a: &[u8], b: &[u8]) -> (f64, f64, usize) {
 
 #[test]
 fn halving_the_physics_step_changes_the_run_little() {
-    // no sensor noise, and turns switched by time (not by the 30 Hz heading estimate), so that
-    // only the integration differs
-    let base = "[programme]\nby = \"time\"\nsegments = [{ length = 1.0, turn = \"straight\" }, { length = 2.0, turn = \"left\" }, { length = 2.0, turn = \"right\" }]\n[sim]\nduration_s = 8.0\nlog_every = 10\n[sensors]\ngyro_noise_rad_s = 0.0\ngyro_bias_rad_s = 0.0\ngyro_bias_walk = 0.0\ninclination_noise_rad = 0.0\ninclination_drift = 0.0\nforce_noise_n = 0.0\nforce_spike_rate_hz = 0.0\ngps_noise_mps = 0.0\n";
+    // no sensor noise, turns switched by time (not by the 30 Hz heading estimate), and margins
+    // without the reserve for the measured ZMP's swing (an envelope of the force sensors' quick
+    // part, which the contacts' sub-steps resolve differently), so that only the integration
+    // differs
+    let base = "[control]\nmargin_swing_reserve = 0.0\n[programme]\nby = \"time\"\nsegments = [{ length = 1.0, turn = \"straight\" }, { length = 2.0, turn = \"left\" }, { length = 2.0, turn = \"right\" }]\n[sim]\nduration_s = 8.0\nlog_every = 10\n[sensors]\ngyro_noise_rad_s = 0.0\ngyro_bias_rad_s = 0.0\ngyro_bias_walk = 0.0\ninclination_noise_rad = 0.0\ninclination_drift = 0.0\nforce_noise_n = 0.0\nforce_spike_rate_hz = 0.0\ngps_noise_mps = 0.0\n";
     let with = |n: usize| scenario(&base.replace("[sim]\n", &format!("[sim]\nsubsteps = {n}\n")));
     let (_, l2) = run_logged(&with(2));
     let (_, l4) = run_logged(&with(4));
