@@ -71,18 +71,19 @@ pub struct ControlParams {
     /// correction of the model ZMP (the measured ZMP in the loop), Hz (0.5; 0 leaves the margins
     /// on the model alone).
     pub margin_bias_hz: f64,
-    /// The margins leave room for this multiple of the measured ZMP's recent swing (2; 0: the
-    /// paper's fixed margins; 1 would keep the static ZMP plus the largest swing of the last
-    /// `margin_swing_decay_s` within `margin_zmp_fraction`, but the force sensors' filters
-    /// see about half of the quick swing). The swing is what the force sensors measure above
-    /// `margin_swing_hz`: bumps felt at speed, which grow with it. Chosen on seeds 500-529 of
-    /// the robustness rows among 1, 2 and 3 (docs/robustness.md).
+    /// The margins leave room for this multiple of the measured ZMP's recent swing (0: the
+    /// paper's fixed margins, the default; 1 would keep the static ZMP plus the largest swing of
+    /// the last `margin_swing_decay_s` within `margin_zmp_fraction`, but the force sensors'
+    /// filters see about half of the quick swing, so 2 is the setting to try). The swing is what
+    /// the force sensors measure above `margin_swing_hz`: bumps felt at speed, which grow with
+    /// it. At 2 it holds the true CoP of the 10 degree slope near 0.6 `b_sr` instead of lifting
+    /// a ski, and costs tight courses gates: off by default (docs/robustness.md).
     pub margin_swing_reserve: f64,
+    /// The part of the swing the margins need no room for, as a fraction of `b_sr` (0).
+    pub margin_swing_allowance: f64,
     /// The swing is the measured ZMP less its part slower than this, Hz (2).
     pub margin_swing_hz: f64,
-    /// The swing's envelope decays with this time constant, s (1; on the tuning seeds 2 and 3
-    /// held the 10 degree slope's worst CoP lower, 0.66 against 1.0, but cost a generated
-    /// course its gate).
+    /// The swing's envelope decays with this time constant, s (1).
     pub margin_swing_decay_s: f64,
     /// The reserve never takes the margins below this fraction of `b_sr` (0.25), so the robot
     /// still turns.
@@ -181,7 +182,8 @@ impl Default for ControlParams {
             stability_threshold: 0.75,
             margin_zmp_fraction: 0.5,
             margin_bias_hz: 0.5,
-            margin_swing_reserve: 2.0,
+            margin_swing_reserve: 0.0,
+            margin_swing_allowance: 0.0,
             margin_swing_hz: 2.0,
             margin_swing_decay_s: 1.0,
             margin_min_fraction: 0.25,
@@ -246,6 +248,12 @@ impl ControlParams {
             self.margin_swing_reserve,
             0.0,
             10.0,
+        );
+        c.within(
+            &f("margin_swing_allowance"),
+            self.margin_swing_allowance,
+            0.0,
+            1.0,
         );
         c.positive(&f("margin_swing_hz"), self.margin_swing_hz, FILTER_HZ_MAX);
         c.within(
@@ -710,7 +718,8 @@ impl LowLevelController {
         } else if !self.started && f_sum > 0.0 {
             self.swing_lp = ((force[0] - force[1]) / f_sum).clamp(-1.0, 1.0);
         }
-        self.margin_limit = (p.margin_zmp_fraction - p.margin_swing_reserve * self.swing)
+        let swing = (self.swing - p.margin_swing_allowance).max(0.0);
+        self.margin_limit = (p.margin_zmp_fraction - p.margin_swing_reserve * swing)
             .max(p.margin_min_fraction.min(p.margin_zmp_fraction));
         self.margin_bias += self.a_margin_bias * (self.zmp_bias - self.margin_bias);
         let mut flags = 0u8;
