@@ -28,6 +28,7 @@ impl Light {
         c.within("light.overcast", l.overcast, 0.0, 1.0);
         c.within("light.exposure", l.exposure, 0.0, 10.0);
         c.within("light.noise", l.noise, 0.0, crate::render::MAX_NOISE);
+        c.within("light.white_balance", l.white_balance, -1.0, 1.0);
     }
 }
 

@@ -111,8 +111,14 @@ fn eval_fences() -> Vec<Fence> {
 }
 
 /// A random view along the slalom: the camera's pose (rolled within `+-roll / 2` rad) and the
-/// light, drawn from `r` in a fixed order.
-fn draw_view(r: &mut Rng, cam_p: &CameraParams, ground: &Ground, roll: f64) -> (Pose, Light) {
+/// light, drawn from `r` in a fixed order (the white balance last, and only when `randomise`).
+fn draw_view(
+    r: &mut Rng,
+    cam_p: &CameraParams,
+    ground: &Ground,
+    roll: f64,
+    randomise: bool,
+) -> (Pose, Light) {
     let x = 2.0 + 100.0 * r.uniform();
     let y = -3.0 + 6.0 * r.uniform();
     let pose = Pose {
@@ -127,6 +133,11 @@ fn draw_view(r: &mut Rng, cam_p: &CameraParams, ground: &Ground, roll: f64) -> (
         overcast: r.uniform(),
         exposure: 0.6 + 0.8 * r.uniform(),
         noise: 1.0 + 6.0 * r.uniform(),
+        white_balance: if randomise {
+            2.0 * r.uniform() - 1.0
+        } else {
+            0.0
+        },
     };
     (pose, light)
 }
@@ -160,7 +171,7 @@ pub fn evaluate(
     let mut band_seen = [(0usize, 0usize); 4];
     let third = |v: f64, lo: f64, hi: f64| ((3.0 * (v - lo) / (hi - lo)).floor() as usize).min(2);
     for k in 0..frames {
-        let (pose, light) = draw_view(&mut r, cam_p, ground, 0.7);
+        let (pose, light) = draw_view(&mut r, cam_p, ground, 0.7, render_p.randomise);
         let [x, y, _] = pose.position;
         let cam = Camera::new(cam_p, pose);
         renderer.render(&cam, &scene, &light, seed ^ k as u64, &mut img);
@@ -470,7 +481,7 @@ pub fn render_set(
     let mut renderer = Renderer::new();
     let mut out = Vec::with_capacity(frames);
     for k in 0..frames {
-        let (pose, light) = draw_view(&mut r, cam_p, ground, 0.8);
+        let (pose, light) = draw_view(&mut r, cam_p, ground, 0.8, render_p.randomise);
         let [x, y, _] = pose.position;
         let label = if light.overcast > 2.0 / 3.0 {
             "overcast"

@@ -22,6 +22,9 @@ pub struct Light {
     pub exposure: f64,
     /// Sensor noise, standard deviation in 8-bit levels (3; at most 50).
     pub noise: f64,
+    /// White balance of the camera, -1 (cool: blue gained 15 %, red cut as much) to 1 (warm)
+    /// (0).
+    pub white_balance: f64,
 }
 
 impl Default for Light {
@@ -32,6 +35,7 @@ impl Default for Light {
             overcast: 0.2,
             exposure: 1.0,
             noise: 3.0,
+            white_balance: 0.0,
         }
     }
 }
@@ -64,6 +68,12 @@ pub struct RenderParams {
     pub chase_distance_m: f64,
     /// Chase camera: height above the snow, m (1.8).
     pub chase_height_m: f64,
+    /// Domain randomisation (false): each fence's colour drawn from the seed (faded, deep or
+    /// bright blues and reds), panels shaded by the sun like the robot's boxes (so some stand
+    /// in their own shade), boxes of the fences' own colours on the snow beside the course, and
+    /// in `vision eval` the white balance drawn per frame; the detector then meets more than
+    /// the colours it was made with.
+    pub randomise: bool,
 }
 
 impl Default for RenderParams {
@@ -79,6 +89,7 @@ impl Default for RenderParams {
             annotate: false,
             chase_distance_m: 3.5,
             chase_height_m: 1.8,
+            randomise: false,
         }
     }
 }
@@ -349,6 +360,12 @@ pub struct Scene {
     pub markers: Vec<([f64; 2], bool)>,
     /// How far the drawn snow may lie from the heightfield, px.
     pub surface_tolerance_px: f64,
+    /// Each fence's own colour before lighting (empty: the standard blue and red).
+    pub fence_colors: Vec<[f64; 3]>,
+    /// Panels shaded by the sun by their facing (false: lit evenly).
+    pub shaded_fences: bool,
+    /// Boxes on the snow (position, colour before lighting): distractors of the fences' colours.
+    pub boxes: Vec<([f64; 2], [f64; 3])>,
 }
 
 impl Scene {
@@ -362,6 +379,9 @@ impl Scene {
             trees: Vec::new(),
             markers: Vec::new(),
             surface_tolerance_px: 0.5,
+            fence_colors: Vec::new(),
+            shaded_fences: false,
+            boxes: Vec::new(),
         }
     }
 
@@ -375,6 +395,9 @@ impl Scene {
     ) -> Self {
         let mut s = Self::new(ground, fences);
         s.surface_tolerance_px = p.surface_tolerance_px;
+        if p.randomise {
+            s.randomise(length, p.distractors, seed);
+        }
         if !p.distractors {
             return s;
         }
@@ -398,6 +421,59 @@ impl Scene {
             ));
         }
         s
+    }
+}
+
+/// Standard fence colours before lighting, 8-bit levels.
+const FENCE_BLUE: [f64; 3] = [25.0, 70.0, 210.0];
+const FENCE_RED: [f64; 3] = [215.0, 35.0, 35.0];
+
+/// A fence colour drawn around `base`: faded toward grey by up to 45 %, brightness 0.6-1.15,
+/// and the hue turned a little (blues toward cyan or violet, reds toward orange or crimson).
+fn varied_color(base: [f64; 3], r: &mut Rng) -> [f64; 3] {
+    let fade = 0.45 * r.uniform();
+    let gain = 0.6 + 0.55 * r.uniform();
+    let turn = r.uniform() - 0.5;
+    let grey = (base[0] + base[1] + base[2]) / 3.0;
+    let mut c = [0.0; 3];
+    for j in 0..3 {
+        c[j] = base[j] + fade * (grey - base[j]);
+    }
+    // the hue's turn moves level from the dominant channel's neighbours
+    if base[2] > base[0] {
+        c[1] += 50.0 * turn.max(0.0);
+        c[0] += 50.0 * (-turn).max(0.0);
+    } else {
+        // (toward orange only a little: orange is a distractor's colour, not a fence's)
+        c[1] += 25.0 * turn.max(0.0);
+        c[2] += 40.0 * (-turn).max(0.0);
+    }
+    c.map(|v| (v * gain).clamp(0.0, 255.0))
+}
+
+impl Scene {
+    /// Domain randomisation: fence colours and shading, and (with `distractors`) boxes of the
+    /// fences' colours over `length` m, from `seed`.
+    fn randomise(&mut self, length: f64, distractors: bool, seed: u64) {
+        let mut r = Rng(seed ^ 0xD0_4A11);
+        self.fence_colors = self
+            .fences
+            .iter()
+            .map(|f| varied_color(if f.blue { FENCE_BLUE } else { FENCE_RED }, &mut r))
+            .collect();
+        self.shaded_fences = true;
+        if distractors {
+            for _ in 0..(length / 20.0) as usize {
+                let side = if r.uniform() < 0.5 { -1.0 } else { 1.0 };
+                let base = if r.uniform() < 0.5 {
+                    FENCE_BLUE
+                } else {
+                    FENCE_RED
+                };
+                let at = [length * r.uniform(), side * (3.5 + 5.0 * r.uniform())];
+                self.boxes.push((at, varied_color(base, &mut r)));
+            }
+        }
     }
 }
 
@@ -668,13 +744,39 @@ impl Renderer {
             ];
             fill_quad(cam, &quad, lit(col), img, depth);
         }
+        // boxes of the fences' colours: the face toward the camera and the top
+        for (b, col) in &scene.boxes {
+            let z0 = g.height(b[0], b[1]);
+            let (hw, ht, hd) = (0.3, 0.35, 0.2);
+            let front = Quad {
+                corners: [
+                    [b[0] - hd, b[1] - hw, z0],
+                    [b[0] - hd, b[1] + hw, z0],
+                    [b[0] - hd, b[1] + hw, z0 + ht],
+                    [b[0] - hd, b[1] - hw, z0 + ht],
+                ],
+                color: *col,
+            };
+            let top = Quad {
+                corners: [
+                    [b[0] - hd, b[1] - hw, z0 + ht],
+                    [b[0] - hd, b[1] + hw, z0 + ht],
+                    [b[0] + hd, b[1] + hw, z0 + ht],
+                    [b[0] + hd, b[1] - hw, z0 + ht],
+                ],
+                color: *col,
+            };
+            for q in [front, top] {
+                fill_quad(cam, &q.corners, shade(&q, p, sun, oc, ex), img, depth);
+            }
+        }
         // the gates: a fence panel facing uphill, between two poles
-        for f in &scene.fences {
+        for (i, f) in scene.fences.iter().enumerate() {
             let z0 = g.height(f.x, f.y);
-            let col = if f.blue {
-                [25.0, 70.0, 210.0]
-            } else {
-                [215.0, 35.0, 35.0]
+            let col = match scene.fence_colors.get(i) {
+                Some(c) => *c,
+                None if f.blue => FENCE_BLUE,
+                None => FENCE_RED,
             };
             let (hw, hh) = (0.5 * scene.fence[0], scene.fence[1]);
             let panel = [
@@ -683,7 +785,21 @@ impl Renderer {
                 [f.x, f.y + hw, z0 + 0.02 + hh],
                 [f.x, f.y - hw, z0 + 0.02 + hh],
             ];
-            fill_quad(cam, &panel, lit(col), img, depth);
+            let panel_col = if scene.shaded_fences {
+                shade(
+                    &Quad {
+                        corners: panel,
+                        color: col,
+                    },
+                    p,
+                    sun,
+                    oc,
+                    ex,
+                )
+            } else {
+                lit(col)
+            };
+            fill_quad(cam, &panel, panel_col, img, depth);
             for s in [-1.0, 1.0] {
                 let y = f.y + s * hw;
                 let pole = [
@@ -699,6 +815,22 @@ impl Renderer {
         // the camera, and the sky's light by how much the face looks up
         for q in extra {
             fill_quad(cam, &q.corners, shade(q, p, sun, oc, ex), img, depth);
+        }
+        if light.white_balance != 0.0 {
+            // the camera's white balance: red and blue gains, through a table per channel
+            let wb = light.white_balance.clamp(-1.0, 1.0);
+            let gains = [1.0 + 0.15 * wb, 1.0, 1.0 - 0.15 * wb];
+            let mut lut = [[0u8; 256]; 3];
+            for (j, t) in lut.iter_mut().enumerate() {
+                for (v, o) in t.iter_mut().enumerate() {
+                    *o = (v as f64 * gains[j]).round().clamp(0.0, 255.0) as u8;
+                }
+            }
+            for px in img.rgb.iter_mut() {
+                for j in 0..3 {
+                    px[j] = lut[j][px[j] as usize];
+                }
+            }
         }
         if light.noise > 0.0 {
             // uniform noise of the given standard deviation in each channel, from a hash of the
@@ -1094,8 +1226,8 @@ fn fill_quad(cam: &Camera, q: &[[f64; 3]; 4], col: [f64; 3], img: &mut Image, de
 }
 
 #[cfg(test)]
-mod shade_tests {
-    use super::{shade, Quad};
+mod tests {
+    use super::{shade, Fence, Ground, Quad, RenderParams, Scene};
 
     fn quad(normal_up: bool) -> Quad {
         // a unit square facing up (z) or facing the x axis
@@ -1145,5 +1277,44 @@ mod shade_tests {
         let c = shade(&quad(true), eye, low_sun, 0.3, 2.0);
         let d = shade(&quad(true), eye, low_sun, 0.3, 1.0);
         assert!((c[1] - 2.0 * d[1]).abs() < 1e-9);
+    }
+
+    #[test]
+    fn randomisation_varies_the_fences_and_leaves_the_default_alone() {
+        let fences = vec![
+            Fence {
+                x: 10.0,
+                y: 1.0,
+                blue: true,
+            },
+            Fence {
+                x: 20.0,
+                y: -1.0,
+                blue: false,
+            },
+        ];
+        let ground = Ground::plane(0.1);
+        let plain = RenderParams::default();
+        let varied = RenderParams {
+            randomise: true,
+            ..Default::default()
+        };
+        let a = Scene::with_distractors(ground.clone(), fences.clone(), 100.0, &plain, 3);
+        assert!(a.fence_colors.is_empty() && a.boxes.is_empty() && !a.shaded_fences);
+        let b = Scene::with_distractors(ground.clone(), fences.clone(), 100.0, &varied, 3);
+        let c = Scene::with_distractors(ground.clone(), fences.clone(), 100.0, &varied, 4);
+        assert_eq!(
+            b,
+            Scene::with_distractors(ground, fences, 100.0, &varied, 3)
+        );
+        assert_ne!(b.fence_colors, c.fence_colors);
+        assert_eq!(b.boxes.len(), 5);
+        // a varied blue stays blue and a varied red stays red
+        let [blue, red] = [b.fence_colors[0], b.fence_colors[1]];
+        assert!(blue[2] > blue[0] && blue[2] > blue[1], "{blue:?}");
+        assert!(red[0] > red[1] && red[0] > red[2], "{red:?}");
+        // the other trees and markers are drawn as without randomisation
+        assert_eq!(b.trees, a.trees);
+        assert_eq!(b.markers, a.markers);
     }
 }

@@ -2,13 +2,14 @@
 //! Lichtblick) through the Foxglove SDK's WebSocket server on loopback, with the topics of
 //! `run.mcap` where they apply: `/tf` (`foxglove.FrameTransform`, world to robot),
 //! `/skibot/robot` (`foxglove.SceneUpdate`: the robot's six bodies in its frame),
-//! `/skibot/scene` (`foxglove.SceneUpdate`: the fences on their poles, world frame, once a
-//! second so that a viewer that connects late sees them) and `/skibot/state` (JSON: time,
+//! `/skibot/scene` (`foxglove.SceneUpdate`: the slope as a triangle mesh of its 1 m grid with the
+//! bumps, as in `run.mcap`, and the fences on their poles, world frame, once a second so that a
+//! viewer that connects late sees them) and `/skibot/state` (JSON: time,
 //! speed, the true centre of pressure over b_sr, the pelvis roll, the position).
 
 use foxglove::schemas::{
-    Color, CubePrimitive, FrameTransform, Pose, Quaternion, SceneEntity, SceneUpdate, Timestamp,
-    Vector3,
+    Color, CubePrimitive, FrameTransform, Point3, Pose, Quaternion, SceneEntity, SceneUpdate,
+    Timestamp, TriangleListPrimitive, Vector3,
 };
 use foxglove::{Channel, ChannelBuilder, RawChannel, WebSocketServerHandle};
 use std::sync::Arc;
@@ -20,7 +21,8 @@ pub(crate) struct FoxgloveLive {
     robot: Channel<SceneUpdate>,
     scene: Channel<SceneUpdate>,
     state: Arc<RawChannel>,
-    fences: SceneUpdate,
+    /// The slope and the fences.
+    statics: SceneUpdate,
     next_scene_t: f64,
     /// The server's port.
     pub(crate) port: u16,
@@ -62,7 +64,7 @@ fn cube(b: &skibot_mcap::BodyBox, centre: [f64; 3]) -> CubePrimitive {
 }
 
 impl FoxgloveLive {
-    /// Starts the server on `127.0.0.1:port` (0: any free port) with the scene's fences; why
+    /// Starts the server on `127.0.0.1:port` (0: any free port) with the scene's slope and fences; why
     /// not (the port taken), in words.
     pub(crate) fn start(port: u16, scene: &skibot_mcap::Scene) -> Result<Self, String> {
         let server = foxglove::WebSocketServer::new()
@@ -75,18 +77,47 @@ impl FoxgloveLive {
             .message_encoding("json")
             .build_raw()
             .map_err(|e| format!("the Foxglove channel /skibot/state: {e}"))?;
-        let fences = SceneUpdate {
+        let snow = skibot_mcap::Scene::SNOW;
+        let slope = TriangleListPrimitive {
+            pose: None,
+            points: scene
+                .slope_triangles()
+                .iter()
+                .map(|p| Point3 {
+                    x: p[0],
+                    y: p[1],
+                    z: p[2],
+                })
+                .collect(),
+            color: Some(Color {
+                r: snow[0],
+                g: snow[1],
+                b: snow[2],
+                a: snow[3],
+            }),
+            colors: Vec::new(),
+            indices: Vec::new(),
+        };
+        let statics = SceneUpdate {
             deletions: Vec::new(),
-            entities: vec![SceneEntity {
-                frame_id: "world".into(),
-                id: "fences".into(),
-                cubes: scene
-                    .fence_boxes()
-                    .iter()
-                    .map(|(_, b)| cube(b, b.centre))
-                    .collect(),
-                ..Default::default()
-            }],
+            entities: vec![
+                SceneEntity {
+                    frame_id: "world".into(),
+                    id: "slope".into(),
+                    triangles: vec![slope],
+                    ..Default::default()
+                },
+                SceneEntity {
+                    frame_id: "world".into(),
+                    id: "fences".into(),
+                    cubes: scene
+                        .fence_boxes()
+                        .iter()
+                        .map(|(_, b)| cube(b, b.centre))
+                        .collect(),
+                    ..Default::default()
+                },
+            ],
         };
         Ok(Self {
             server,
@@ -94,7 +125,7 @@ impl FoxgloveLive {
             robot: Channel::new("/skibot/robot"),
             scene: Channel::new("/skibot/scene"),
             state,
-            fences,
+            statics,
             next_scene_t: 0.0,
             port,
         })
@@ -112,11 +143,11 @@ impl FoxgloveLive {
         let ts = stamp(r.t);
         if r.t + 1e-9 >= self.next_scene_t {
             self.next_scene_t = r.t + 1.0;
-            let mut fences = self.fences.clone();
-            for e in &mut fences.entities {
+            let mut statics = self.statics.clone();
+            for e in &mut statics.entities {
                 e.timestamp = Some(ts);
             }
-            self.scene.log(&fences);
+            self.scene.log(&statics);
         }
         let (sz, cz) = (0.5 * c.phi).sin_cos();
         self.tf.log(&FrameTransform {

@@ -1231,7 +1231,8 @@ fn a_live_run_streams_the_scene_and_the_robot_to_a_viewer() {
 
 /// `--live --foxglove-port 0` also serves the run through the Foxglove SDK's WebSocket server:
 /// a client with Foxglove's subprotocol is told of the topics, subscribes, and gets the robot's
-/// transforms, bodies and state as the run goes (the page's stream drained beside it).
+/// transforms, bodies and state as the run goes, and the slope's mesh with the fences (the
+/// page's stream drained beside it).
 #[test]
 fn a_live_run_streams_to_a_foxglove_client() {
     use std::io::{BufRead, BufReader};
@@ -1317,6 +1318,24 @@ fn a_live_run_streams_to_a_foxglove_client() {
         assert_eq!(b[0], 1);
         let sub = u32::from_le_bytes([b[1], b[2], b[3], b[4]]) as u64;
         let topic = topics[&sub].clone();
+        if topic == "/skibot/scene" {
+            // the slope's mesh and the fences, in Foxglove's SceneUpdate
+            use foxglove::Decode;
+            let u = foxglove::schemas::SceneUpdate::decode(&b[13..]).unwrap();
+            let ids: Vec<&str> = u.entities.iter().map(|e| e.id.as_str()).collect();
+            assert_eq!(ids, ["slope", "fences"]);
+            let points = &u.entities[0].triangles[0].points;
+            assert!(points.len() > 1000 && points.len() % 3 == 0);
+            // the default slope falls 7 degrees along x
+            let (lo, hi) = points
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.x), b.max(p.x)));
+            let low = points.iter().find(|p| p.x == hi).unwrap().z;
+            let high = points.iter().find(|p| p.x == lo).unwrap().z;
+            let fall = (high - low) / (hi - lo);
+            assert!((fall - 7f64.to_radians().tan()).abs() < 0.01, "{fall}");
+            assert_eq!(u.entities[1].cubes.len(), 4 * 3);
+        }
         if topic == "/skibot/state" {
             let v: serde_json::Value = serde_json::from_slice(&b[13..]).unwrap();
             let t = v["t"].as_f64().unwrap();
