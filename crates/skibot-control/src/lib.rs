@@ -704,19 +704,21 @@ impl LowLevelController {
         let b_meas = zmp::stable_region_half_width(legs.ski_distance, theta);
         let f_sum = force[0] + force[1];
         let weight = self.model.body.total_mass * p.gravity_mps2;
-        if p.zmp_observer_hz > 0.0 && self.started && f_sum > 0.3 * weight {
+        // the ZMP the force sensors measure, over b_sr, while the skis carry most of the weight
+        if f_sum > 0.3 * weight {
             let ratio = ((force[0] - force[1]) / f_sum).clamp(-1.0, 1.0);
-            let err = ratio * b_meas - self.last_model_dev;
-            self.zmp_bias += self.a_obs * (err - self.zmp_bias);
-        }
-        // the measured ZMP's swing (its quick part), held as a decaying envelope: the margins
-        // leave room for it
-        if self.started && f_sum > 0.3 * weight {
-            let ratio = ((force[0] - force[1]) / f_sum).clamp(-1.0, 1.0);
-            self.swing_lp += self.a_swing * (ratio - self.swing_lp);
-            self.swing = (self.swing * self.swing_decay).max((ratio - self.swing_lp).abs());
-        } else if !self.started && f_sum > 0.0 {
-            self.swing_lp = ((force[0] - force[1]) / f_sum).clamp(-1.0, 1.0);
+            if !self.started {
+                self.swing_lp = ratio;
+            } else {
+                if p.zmp_observer_hz > 0.0 {
+                    let err = ratio * b_meas - self.last_model_dev;
+                    self.zmp_bias += self.a_obs * (err - self.zmp_bias);
+                }
+                // its swing (the quick part), held as a decaying envelope: the margins can
+                // leave room for it
+                self.swing_lp += self.a_swing * (ratio - self.swing_lp);
+                self.swing = (self.swing * self.swing_decay).max((ratio - self.swing_lp).abs());
+            }
         }
         let swing = (self.swing - p.margin_swing_allowance).max(0.0);
         self.margin_limit = (p.margin_zmp_fraction - p.margin_swing_reserve * swing)
