@@ -3,8 +3,8 @@
 //! `run.mcap` where they apply: `/tf` (`foxglove.FrameTransform`, world to robot),
 //! `/skibot/robot` (`foxglove.SceneUpdate`: the robot's six bodies in its frame),
 //! `/skibot/scene` (`foxglove.SceneUpdate`: the slope as a triangle mesh of its 1 m grid with the
-//! bumps, as in `run.mcap`, and the fences on their poles, world frame, once a second so that a
-//! viewer that connects late sees them) and `/skibot/state` (JSON: time,
+//! bumps, as in `run.mcap`, and the fences on their poles, world frame, sent whenever a viewer
+//! subscribes to it, so that one that connects late sees them too) and `/skibot/state` (JSON: time,
 //! speed, the true centre of pressure over b_sr, the pelvis roll, the position).
 
 use foxglove::schemas::{
@@ -12,7 +12,23 @@ use foxglove::schemas::{
     Timestamp, TriangleListPrimitive, Vector3,
 };
 use foxglove::{Channel, ChannelBuilder, RawChannel, WebSocketServerHandle};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+
+/// Asks for the static scene to be sent when a viewer subscribes to its topic.
+struct SceneOnSubscribe(Arc<AtomicBool>);
+
+impl foxglove::websocket::ServerListener for SceneOnSubscribe {
+    fn on_subscribe(
+        &self,
+        _client: foxglove::websocket::Client,
+        channel: foxglove::websocket::ChannelView,
+    ) {
+        if channel.topic() == "/skibot/scene" {
+            self.0.store(true, Ordering::Relaxed);
+        }
+    }
+}
 
 /// The Foxglove side of the live view.
 pub(crate) struct FoxgloveLive {
@@ -23,7 +39,8 @@ pub(crate) struct FoxgloveLive {
     state: Arc<RawChannel>,
     /// The slope and the fences.
     statics: SceneUpdate,
-    next_scene_t: f64,
+    /// A viewer subscribed to the scene since it was last sent.
+    scene_wanted: Arc<AtomicBool>,
     /// The server's port.
     pub(crate) port: u16,
 }
@@ -67,8 +84,10 @@ impl FoxgloveLive {
     /// Starts the server on `127.0.0.1:port` (0: any free port) with the scene's slope and fences; why
     /// not (the port taken), in words.
     pub(crate) fn start(port: u16, scene: &skibot_mcap::Scene) -> Result<Self, String> {
+        let scene_wanted = Arc::new(AtomicBool::new(false));
         let server = foxglove::WebSocketServer::new()
             .name("skibot")
+            .listener(Arc::new(SceneOnSubscribe(scene_wanted.clone())))
             .bind("127.0.0.1", port)
             .start_blocking()
             .map_err(|e| format!("--foxglove-port {port}: {e}"))?;
@@ -126,7 +145,7 @@ impl FoxgloveLive {
             scene: Channel::new("/skibot/scene"),
             state,
             statics,
-            next_scene_t: 0.0,
+            scene_wanted,
             port,
         })
     }
@@ -141,8 +160,7 @@ impl FoxgloveLive {
         let c = &r.plant;
         let tr = &r.truth;
         let ts = stamp(r.t);
-        if r.t + 1e-9 >= self.next_scene_t {
-            self.next_scene_t = r.t + 1.0;
+        if self.scene_wanted.swap(false, Ordering::Relaxed) {
             let mut statics = self.statics.clone();
             for e in &mut statics.entities {
                 e.timestamp = Some(ts);
@@ -187,6 +205,11 @@ impl FoxgloveLive {
     /// Stops the server once the clients have been sent what was logged (a graceful shutdown:
     /// dropping the handle would cut the last messages off).
     pub(crate) fn finish(self) {
+        // the SDK drops what is still queued for a client when it stops, and a run outpaces a
+        // slow client: a moment for the queues to drain first
+        if self.server.client_count() > 0 {
+            std::thread::sleep(std::time::Duration::from_millis(300));
+        }
         self.server.stop().wait_blocking();
     }
 }

@@ -1346,7 +1346,7 @@ fn a_live_run_streams_to_a_foxglove_client() {
     }
     drain.join().unwrap();
     assert!(child.wait().unwrap().success());
-    // 2 s at the live view's 30 frames a second (the scene once a second); a loaded machine
+    // 2 s at the live view's 30 frames a second (the scene when the client subscribed); a loaded machine
     // may cut the last few off when the server stops (the SDK closes its clients then)
     for t in ["/tf", "/skibot/robot", "/skibot/state"] {
         assert!(
@@ -1355,7 +1355,7 @@ fn a_live_run_streams_to_a_foxglove_client() {
         );
     }
     assert!(
-        (1..=3).contains(&counts.get("/skibot/scene").copied().unwrap_or(0)),
+        counts.get("/skibot/scene").copied() == Some(1),
         "{counts:?}"
     );
     assert!(last_t > 1.5, "{last_t}");
