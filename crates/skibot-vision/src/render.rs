@@ -808,7 +808,7 @@ impl Renderer {
                     [f.x, y + 0.015, z0 + scene.pole_height],
                     [f.x, y - 0.015, z0 + scene.pole_height],
                 ];
-                fill_quad(cam, &pole, lit(col), img, depth);
+                fill_thin_quad(cam, &pole, lit(col), img, depth);
             }
         }
         // the extra quads (the robot's boxes) shaded by the sun: diffuse on the face turned to
@@ -1220,6 +1220,66 @@ fn fill_quad(cam: &Camera, q: &[[f64; 3]; 4], col: [f64; 3], img: &mut Image, de
             if (z as f32) < depth[i] {
                 depth[i] = z as f32;
                 img.rgb[i] = rgb;
+            }
+        }
+    }
+}
+
+/// Fills a thin upright quad (a pole) with its colour weighted by how much of each pixel's row
+/// it covers, so that a pole narrower than a pixel still shows, faintly, as a real camera's
+/// would; depth-tested, and it hides what is behind only where it covers half the pixel.
+fn fill_thin_quad(
+    cam: &Camera,
+    q: &[[f64; 3]; 4],
+    col: [f64; 3],
+    img: &mut Image,
+    depth: &mut [f32],
+) {
+    let mut pts = [[0.0f64; 2]; 4];
+    let mut z = 0.0;
+    for (k, c) in q.iter().enumerate() {
+        match cam.project(*c) {
+            Some((px, d)) => {
+                pts[k] = px;
+                z += 0.25 * d;
+            }
+            None => return,
+        }
+    }
+    let (w, h) = (cam.width as f64, cam.height as f64);
+    let ys = pts.iter().map(|p| p[1]);
+    let ymin = ys.clone().fold(f64::INFINITY, f64::min).max(0.0).floor() as usize;
+    let ymax = ys.fold(f64::NEG_INFINITY, f64::max).min(h - 1.0).ceil() as usize;
+    if ymin > ymax || ymax as f64 >= h {
+        return;
+    }
+    let col = col.map(|c| c.clamp(0.0, 255.0));
+    for v in ymin..=ymax {
+        let yc = v as f64 + 0.5;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for k in 0..4 {
+            let (a, b) = (pts[k], pts[(k + 1) % 4]);
+            if (a[1] <= yc && b[1] > yc) || (b[1] <= yc && a[1] > yc) {
+                let x = a[0] + (yc - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
+                lo = lo.min(x);
+                hi = hi.max(x);
+            }
+        }
+        if !lo.is_finite() || hi < 0.0 || lo >= w {
+            continue;
+        }
+        for u in (lo.floor().max(0.0) as usize)..=(hi.floor().min(w - 1.0) as usize) {
+            let cover = (hi.min(u as f64 + 1.0) - lo.max(u as f64)).clamp(0.0, 1.0);
+            let i = v * cam.width + u;
+            if cover <= 0.0 || (z as f32) >= depth[i] {
+                continue;
+            }
+            let px = &mut img.rgb[i];
+            for j in 0..3 {
+                px[j] = (px[j] as f64 + cover * (col[j] - px[j] as f64)).round() as u8;
+            }
+            if cover >= 0.5 {
+                depth[i] = z as f32;
             }
         }
     }
