@@ -7,6 +7,9 @@
 //! | `/skibot/scene` | `foxglove.SceneUpdate` | at 0 s the slope (a triangle mesh with its bumps) and the gates' fences; then the robot's skis, legs, pelvis and torso in `robot` from the logged state |
 //! | `/skibot/camera`, `/skibot/chase` | `foxglove.CompressedImage` | the frames the run saved (`render.keep_every`, `render.chase_every`), PNG, at their upper step's time |
 //!
+//! The Foxglove schemas are Foxglove's own JSON Schemas (`@foxglove/schemas` 2.1.0, in
+//! `schemas/`), stored in the file; every message the writer makes validates against them.
+//!
 //! Log time is the simulated time. The world frame is the scenario's: x down the fall line,
 //! y to the left, z up.
 
@@ -103,14 +106,10 @@ fn entity(
     })
 }
 
-/// A JSON schema that names the fields of a Foxglove message (the schema name identifies the
-/// message to Foxglove; the fields are the ones written here).
-fn schema(title: &str, fields: &[&str]) -> Vec<u8> {
-    let props: serde_json::Map<String, Value> =
-        fields.iter().map(|f| (f.to_string(), json!({}))).collect();
-    serde_json::to_vec(&json!({"title": title, "type": "object", "properties": props}))
-        .unwrap_or_default()
-}
+/// Foxglove's own JSON Schemas of the messages written (`schemas/README.md`).
+const FRAME_TRANSFORM: &[u8] = include_bytes!("../schemas/foxglove.FrameTransform.json");
+const SCENE_UPDATE: &[u8] = include_bytes!("../schemas/foxglove.SceneUpdate.json");
+const COMPRESSED_IMAGE: &[u8] = include_bytes!("../schemas/foxglove.CompressedImage.json");
 
 /// A camera frame of the run, PNG-encoded.
 #[derive(Debug, Clone, PartialEq)]
@@ -152,25 +151,8 @@ pub fn write<W: Write + Seek>(
     }))
     .unwrap_or_default();
     let s_row = w.add_schema("skibot.LogRow", "jsonschema", &row_schema)?;
-    let s_tf = w.add_schema(
-        "foxglove.FrameTransform",
-        "jsonschema",
-        &schema(
-            "foxglove.FrameTransform",
-            &[
-                "timestamp",
-                "parent_frame_id",
-                "child_frame_id",
-                "translation",
-                "rotation",
-            ],
-        ),
-    )?;
-    let s_scene = w.add_schema(
-        "foxglove.SceneUpdate",
-        "jsonschema",
-        &schema("foxglove.SceneUpdate", &["deletions", "entities"]),
-    )?;
+    let s_tf = w.add_schema("foxglove.FrameTransform", "jsonschema", FRAME_TRANSFORM)?;
+    let s_scene = w.add_schema("foxglove.SceneUpdate", "jsonschema", SCENE_UPDATE)?;
     let c_row = w.add_channel(s_row, "/skibot/log", "json", &none)?;
     let c_tf = w.add_channel(s_tf, "/tf", "json", &none)?;
     let c_scene = w.add_channel(s_scene, "/skibot/scene", "json", &none)?;
@@ -178,14 +160,7 @@ pub fn write<W: Write + Seek>(
     let mut c_img = [None, None];
     for (k, name) in ["camera", "chase"].into_iter().enumerate() {
         if frames.iter().any(|f| f.camera == name) {
-            let s_img = w.add_schema(
-                "foxglove.CompressedImage",
-                "jsonschema",
-                &schema(
-                    "foxglove.CompressedImage",
-                    &["timestamp", "frame_id", "data", "format"],
-                ),
-            )?;
+            let s_img = w.add_schema("foxglove.CompressedImage", "jsonschema", COMPRESSED_IMAGE)?;
             c_img[k] = Some(w.add_channel(s_img, &format!("/skibot/{name}"), "json", &none)?);
         }
     }

@@ -893,6 +893,16 @@ fn a_run_writes_an_mcap_file_that_reads_back() {
         v["entities"],
         serde_json::json!(["gates", "robot", "slope"])
     );
+    // every message valid against its schema record, Foxglove's own JSON Schemas for the
+    // Foxglove topics
+    assert_eq!(v["invalid"], serde_json::json!({}), "{v}");
+    assert_eq!(
+        v["validated"].as_u64().unwrap(),
+        ["/skibot/log", "/tf", "/skibot/scene"]
+            .iter()
+            .map(|k| t[k]["count"].as_u64().unwrap())
+            .sum::<u64>()
+    );
     // the same run in another process writes the same file, byte for byte
     let again = d.join("again");
     let o = short_run(&again, "2.0", &["--no-figures"]);
@@ -1423,4 +1433,6 @@ fn rendered_frames_go_into_the_mcap_file() {
         assert_eq!(t["images"], serde_json::json!(["png 320x200"]));
     }
     assert_eq!(v["ordered"], true);
+    // the images valid against Foxglove's own CompressedImage schema, as every message
+    assert_eq!(v["invalid"], serde_json::json!({}), "{v}");
 }
