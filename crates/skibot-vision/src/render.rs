@@ -429,7 +429,8 @@ const FENCE_BLUE: [f64; 3] = [25.0, 70.0, 210.0];
 const FENCE_RED: [f64; 3] = [215.0, 35.0, 35.0];
 
 /// A fence colour drawn around `base`: faded toward grey by up to 45 %, brightness 0.6-1.15,
-/// and the hue turned a little (blues toward cyan or violet, reds toward orange or crimson).
+/// and the hue turned a little (blues toward cyan or violet, reds a little toward orange or
+/// toward crimson).
 fn varied_color(base: [f64; 3], r: &mut Rng) -> [f64; 3] {
     let fade = 0.45 * r.uniform();
     let gain = 0.6 + 0.55 * r.uniform();
@@ -744,7 +745,8 @@ impl Renderer {
             ];
             fill_quad(cam, &quad, lit(col), img, depth);
         }
-        // boxes of the fences' colours: the face toward the camera and the top
+        // boxes of the fences' colours, about a panel's width and height (so that shape does not
+        // tell them from a fence): the face toward the camera and the top
         for (b, col) in &scene.boxes {
             let z0 = g.height(b[0], b[1]);
             let (hw, ht, hd) = (0.3, 0.35, 0.2);
@@ -1158,37 +1160,50 @@ fn shade(q: &Quad, eye: [f64; 3], sun: [f64; 3], oc: f64, ex: f64) -> [f64; 3] {
     ]
 }
 
-/// Fills a planar convex quad (world corners) with a flat colour, depth-tested.
-fn fill_quad(cam: &Camera, q: &[[f64; 3]; 4], col: [f64; 3], img: &mut Image, depth: &mut [f32]) {
+/// A quad's corners in the image and its mean depth; `None` when a corner is behind the camera.
+fn project_quad(cam: &Camera, q: &[[f64; 3]; 4]) -> Option<([[f64; 2]; 4], f64)> {
     let mut pts = [[0.0f64; 2]; 4];
     let mut z = 0.0;
     for (k, c) in q.iter().enumerate() {
-        match cam.project(*c) {
-            Some((px, d)) => {
-                pts[k] = px;
-                z += 0.25 * d;
-            }
-            None => return,
+        let (px, d) = cam.project(*c)?;
+        pts[k] = px;
+        z += 0.25 * d;
+    }
+    Some((pts, z))
+}
+
+/// The image rows a projected quad spans, clipped to an image `h` px high.
+fn quad_rows(pts: &[[f64; 2]; 4], h: f64) -> Option<std::ops::RangeInclusive<usize>> {
+    let ys = pts.iter().map(|p| p[1]);
+    let ymin = ys.clone().fold(f64::INFINITY, f64::min).max(0.0).floor() as usize;
+    let ymax = ys.fold(f64::NEG_INFINITY, f64::max).min(h - 1.0).ceil() as usize;
+    (ymin <= ymax && (ymax as f64) < h).then_some(ymin..=ymax)
+}
+
+/// Where the row through `yc` crosses the projected quad's edges: its span `[lo, hi]`, px.
+fn row_span(pts: &[[f64; 2]; 4], yc: f64) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for k in 0..4 {
+        let (a, b) = (pts[k], pts[(k + 1) % 4]);
+        if (a[1] <= yc && b[1] > yc) || (b[1] <= yc && a[1] > yc) {
+            let x = a[0] + (yc - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
+            lo = lo.min(x);
+            hi = hi.max(x);
         }
     }
-    let (w, h) = (cam.width as f64, cam.height as f64);
-    let ymin = pts
-        .iter()
-        .map(|p| p[1])
-        .fold(f64::INFINITY, f64::min)
-        .max(0.0)
-        .floor() as usize;
-    let ymax = pts
-        .iter()
-        .map(|p| p[1])
-        .fold(f64::NEG_INFINITY, f64::max)
-        .min(h - 1.0)
-        .ceil() as usize;
-    if ymin > ymax
-        || ymax as f64 >= h
-        || pts.iter().all(|p| p[0] < 0.0)
-        || pts.iter().all(|p| p[0] >= w)
-    {
+    lo.is_finite().then_some((lo, hi))
+}
+
+/// Fills a planar convex quad (world corners) with a flat colour, depth-tested.
+fn fill_quad(cam: &Camera, q: &[[f64; 3]; 4], col: [f64; 3], img: &mut Image, depth: &mut [f32]) {
+    let Some((pts, z)) = project_quad(cam, q) else {
+        return;
+    };
+    let w = cam.width as f64;
+    let Some(rows) = quad_rows(&pts, cam.height as f64) else {
+        return;
+    };
+    if pts.iter().all(|p| p[0] < 0.0) || pts.iter().all(|p| p[0] >= w) {
         return;
     }
     let rgb = [
@@ -1196,20 +1211,10 @@ fn fill_quad(cam: &Camera, q: &[[f64; 3]; 4], col: [f64; 3], img: &mut Image, de
         col[1].clamp(0.0, 255.0) as u8,
         col[2].clamp(0.0, 255.0) as u8,
     ];
-    for v in ymin..=ymax {
-        let yc = v as f64 + 0.5;
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for k in 0..4 {
-            let (a, b) = (pts[k], pts[(k + 1) % 4]);
-            if (a[1] <= yc && b[1] > yc) || (b[1] <= yc && a[1] > yc) {
-                let x = a[0] + (yc - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
-                lo = lo.min(x);
-                hi = hi.max(x);
-            }
-        }
-        if !lo.is_finite() {
+    for v in rows {
+        let Some((lo, hi)) = row_span(&pts, v as f64 + 0.5) else {
             continue;
-        }
+        };
         let u0 = (lo - 0.5).ceil().max(0.0) as usize;
         let u1 = (hi - 0.5).floor().min(w - 1.0);
         if u1 < 0.0 {
@@ -1235,37 +1240,19 @@ fn fill_thin_quad(
     img: &mut Image,
     depth: &mut [f32],
 ) {
-    let mut pts = [[0.0f64; 2]; 4];
-    let mut z = 0.0;
-    for (k, c) in q.iter().enumerate() {
-        match cam.project(*c) {
-            Some((px, d)) => {
-                pts[k] = px;
-                z += 0.25 * d;
-            }
-            None => return,
-        }
-    }
-    let (w, h) = (cam.width as f64, cam.height as f64);
-    let ys = pts.iter().map(|p| p[1]);
-    let ymin = ys.clone().fold(f64::INFINITY, f64::min).max(0.0).floor() as usize;
-    let ymax = ys.fold(f64::NEG_INFINITY, f64::max).min(h - 1.0).ceil() as usize;
-    if ymin > ymax || ymax as f64 >= h {
+    let Some((pts, z)) = project_quad(cam, q) else {
         return;
-    }
+    };
+    let w = cam.width as f64;
+    let Some(rows) = quad_rows(&pts, cam.height as f64) else {
+        return;
+    };
     let col = col.map(|c| c.clamp(0.0, 255.0));
-    for v in ymin..=ymax {
-        let yc = v as f64 + 0.5;
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for k in 0..4 {
-            let (a, b) = (pts[k], pts[(k + 1) % 4]);
-            if (a[1] <= yc && b[1] > yc) || (b[1] <= yc && a[1] > yc) {
-                let x = a[0] + (yc - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
-                lo = lo.min(x);
-                hi = hi.max(x);
-            }
-        }
-        if !lo.is_finite() || hi < 0.0 || lo >= w {
+    for v in rows {
+        let Some((lo, hi)) = row_span(&pts, v as f64 + 0.5) else {
+            continue;
+        };
+        if hi < 0.0 || lo >= w {
             continue;
         }
         for u in (lo.floor().max(0.0) as usize)..=(hi.floor().min(w - 1.0) as usize) {
