@@ -308,6 +308,16 @@ pub struct LinkCounts {
     pub timeouts: u64,
 }
 
+/// What one read of the socket gave.
+enum Read {
+    /// A frame that passed.
+    Frame(Received),
+    /// A datagram that did not (counted).
+    Dropped,
+    /// None came.
+    Nothing,
+}
+
 /// A received frame: its sender and header; the payload stays in the endpoint's buffer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Received {
@@ -415,35 +425,74 @@ impl Endpoint {
                     what: "setting the read timeout".into(),
                     source,
                 })?;
-            let (n, from) = match self.socket.recv_from(&mut self.buf[..]) {
-                Ok(v) => v,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                    ) =>
-                {
-                    return Ok(None)
-                }
-                // a peer's port closed (ICMP on some systems): keep listening
-                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
-                Err(source) => {
-                    return Err(LinkError::Io {
-                        what: "receiving".into(),
-                        source,
-                    })
-                }
-            };
-            // every frame is checked (a forged one may claim the peer's address), then its sender
-            match decode_header(self.key.as_ref(), &self.buf[..n]) {
-                Ok(_) if peer.is_some_and(|p| p != from) => self.counts.stranger += 1,
-                Ok(header) => {
-                    self.counts.received += 1;
-                    return Ok(Some(Received { from, header }));
-                }
-                Err(r) => self.count(&r),
+            match self.read_one(peer)? {
+                Read::Frame(r) => return Ok(Some(r)),
+                Read::Dropped => continue,
+                Read::Nothing => return Ok(None),
             }
         }
+    }
+
+    /// The next well-formed, authenticated frame that has already arrived (from `peer` only,
+    /// when given), without waiting; `None` when there is none.
+    pub fn try_recv(&mut self, peer: Option<SocketAddr>) -> Result<Option<Received>, LinkError> {
+        let mode = |s: &UdpSocket, on: bool| {
+            s.set_nonblocking(on).map_err(|source| LinkError::Io {
+                what: "switching the socket's blocking mode".into(),
+                source,
+            })
+        };
+        mode(&self.socket, true)?;
+        let r = loop {
+            match self.read_one(peer) {
+                Ok(Read::Frame(r)) => break Ok(Some(r)),
+                Ok(Read::Dropped) => continue,
+                Ok(Read::Nothing) => break Ok(None),
+                Err(e) => break Err(e),
+            }
+        };
+        mode(&self.socket, false)?;
+        r
+    }
+
+    /// One datagram as the socket's mode reads it: checked (a forged one may claim the peer's
+    /// address), then its sender.
+    fn read_one(&mut self, peer: Option<SocketAddr>) -> Result<Read, LinkError> {
+        let (n, from) = match self.socket.recv_from(&mut self.buf[..]) {
+            Ok(v) => v,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                return Ok(Read::Nothing)
+            }
+            // a peer's port closed (ICMP on some systems): keep listening
+            Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {
+                return Ok(Read::Dropped)
+            }
+            Err(source) => {
+                return Err(LinkError::Io {
+                    what: "receiving".into(),
+                    source,
+                })
+            }
+        };
+        Ok(match decode_header(self.key.as_ref(), &self.buf[..n]) {
+            Ok(_) if peer.is_some_and(|p| p != from) => {
+                self.counts.stranger += 1;
+                Read::Dropped
+            }
+            Ok(header) => {
+                self.counts.received += 1;
+                Read::Frame(Received { from, header })
+            }
+            Err(r) => {
+                self.count(&r);
+                Read::Dropped
+            }
+        })
     }
 
     /// Counts a dropped frame under its reason.

@@ -10,7 +10,10 @@
 //!    level answers `Hello`; a different scenario is refused on both sides.
 //! 2. At each upper step the lower level sends `Input(seq)` ([`UpperInput`]) and waits for
 //!    `Output(seq)` ([`UpperOutput`]): lock-step, so a split run logs what an in-process run
-//!    logs, byte for byte. It sends again every [`RESEND`] and gives up after
+//!    logs, byte for byte. Or, asynchronous ([`SplitParams::asynchronous`], for real time), it
+//!    sends `Input(seq)` once and takes the newest answer that has come back since the last
+//!    step without waiting: the command is then one upper step late, as on a real robot whose
+//!    levels run on their own clocks. It sends again every [`RESEND`] and gives up after
 //!    [`SplitParams::answer_timeout`]: the step then has no command and the lower level's
 //!    watchdog takes over if that goes on. The upper level answers a repeated input with its
 //!    cached answer (it never steps twice) and drops older ones as replays; the lower level
@@ -87,6 +90,8 @@ pub struct SplitParams {
     pub answer_timeout: Duration,
     /// How long the upper level waits for the next frame before it gives up.
     pub idle_timeout: Duration,
+    /// The lower level never waits for an answer (see the module's step 2).
+    pub asynchronous: bool,
 }
 
 impl Default for SplitParams {
@@ -95,6 +100,7 @@ impl Default for SplitParams {
             connect_timeout: Duration::from_secs(30),
             answer_timeout: Duration::from_secs(2),
             idle_timeout: Duration::from_secs(30),
+            asynchronous: false,
         }
     }
 }
@@ -108,6 +114,8 @@ pub struct RemoteUpper {
     heading: f64,
     landmarks: Vec<Landmark>,
     params: SplitParams,
+    /// Asynchronous: the newest step answered and applied.
+    applied: u32,
 }
 
 impl RemoteUpper {
@@ -150,6 +158,7 @@ impl RemoteUpper {
                 heading: c.start_heading_deg.to_radians(),
                 landmarks: Vec::new(),
                 params,
+                applied: 0,
             });
         }
     }
@@ -187,8 +196,42 @@ impl RemoteUpper {
     }
 }
 
+impl RemoteUpper {
+    /// Asynchronous: the newest answer that has come back since the last step (none if none
+    /// has), then this step's input, sent once.
+    fn step_async(&mut self, input: &UpperInput) -> Option<UpperOutput> {
+        let mut newest: Option<(u32, UpperOutput)> = None;
+        while let Ok(Some(r)) = self.ep.try_recv(Some(self.peer)) {
+            match r.header.kind {
+                Kind::Output if r.header.seq > self.applied => {
+                    let seq = r.header.seq;
+                    if let Ok(out) = self.ep.payload::<UpperOutput>(&r) {
+                        if newest.as_ref().is_none_or(|(s, _)| seq > *s) {
+                            newest = Some((seq, out));
+                        }
+                    }
+                }
+                Kind::Output => self.ep.counts.replayed += 1,
+                Kind::Hello => {
+                    let h = self.hello;
+                    let _ = self.ep.send(self.peer, Kind::Hello, 0, &h);
+                }
+                _ => {}
+            }
+        }
+        let _ = self.ep.send(self.peer, Kind::Input, input.seq, input);
+        let (seq, out) = newest?;
+        self.applied = seq;
+        self.heading = out.heading;
+        Some(out)
+    }
+}
+
 impl UpperLevel for RemoteUpper {
     fn step(&mut self, input: &UpperInput) -> Option<UpperOutput> {
+        if self.params.asynchronous {
+            return self.step_async(input);
+        }
         let deadline = Instant::now() + self.params.answer_timeout;
         let out = self.answer(input.seq, input, deadline)?;
         self.heading = out.heading;

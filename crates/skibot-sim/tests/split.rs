@@ -145,3 +145,47 @@ fn replayed_answers_are_dropped_and_counted() {
     assert_eq!(udp.replayed, replays, "{udp:?}");
     assert!(log == log_of(&s, None).0);
 }
+
+/// Asynchronous under real time: the lower level never waits; each upper step takes the
+/// newest answer that has come back, so the commands come one step late (or later), none is
+/// applied twice, and the run goes on as a real robot's would.
+#[test]
+fn an_asynchronous_split_run_takes_each_answer_once_and_never_waits() {
+    let mut s = Scenario::default();
+    s.sim.duration_s = 2.0;
+    let terrain = s.validate(Path::new("."), "split").expect("valid");
+    let ep = RemoteUpper::bind("127.0.0.1:0".parse().unwrap(), None).unwrap();
+    let addr = ep.local_addr().unwrap();
+    let upper_s = s.clone();
+    let upper = std::thread::spawn(move || serve(addr, None, &upper_s, SplitParams::default()));
+    let params = SplitParams {
+        asynchronous: true,
+        ..Default::default()
+    };
+    let remote = RemoteUpper::accept(ep, &s, params).expect("the upper says hello");
+    let mut sim = Simulation::new(&s, terrain);
+    sim.set_upper(Box::new(remote));
+    sim.set_realtime();
+    let mut log = Vec::new();
+    let summary = sim.run(Some(&mut log), |_| {}).expect("runs");
+    let report = upper.join().unwrap().expect("serves to the end");
+    let steps = (2.0 * s.rates.navigation_hz).round() as u64;
+    // every input answered once; the first step has no answer yet, and none is taken twice
+    assert!(
+        report.steps >= steps - 2 && report.repeated == 0,
+        "{report:?}"
+    );
+    let sent = summary.link.sent;
+    assert!(
+        sent < steps && sent >= steps - 4,
+        "{sent} commands of {steps} steps"
+    );
+    let udp = summary.udp.expect("a split run reports its link");
+    assert_eq!(
+        udp.timeouts, 0,
+        "it never waits, so it never times out: {udp:?}"
+    );
+    assert_ne!(summary.outcome, Outcome::Fell);
+    // the watchdog held the robot only until the first answer came
+    assert!(summary.watchdog_held_s < 0.2, "{}", summary.watchdog_held_s);
+}

@@ -54,6 +54,11 @@ struct RunArgs {
     /// misses and jitter.
     #[arg(long)]
     realtime: bool,
+    /// With --split or as `skibot lower`, and --realtime: the lower level never waits for the
+    /// upper level; each upper step sends its input and takes the newest answer that has come
+    /// back, one upper step late, as two levels on their own clocks do.
+    #[arg(long, requires = "realtime")]
+    async_upper: bool,
     /// The UDP link's key (overrides the scenario's `link.key_file`).
     #[arg(long)]
     key_file: Option<PathBuf>,
@@ -716,6 +721,7 @@ fn run(
         sets,
         no_figures,
         realtime,
+        async_upper,
         key_file,
     } = args;
     let (scenario, preset_name, out, key_file) = (
@@ -737,7 +743,13 @@ fn run(
     rundir::write_atomic(out.join("scenario.toml"), s.to_toml())
         .with_context(|| format!("writing {}/scenario.toml", out.display()))?;
     let mut sim = Simulation::new(&s, terrain);
-    let child = match split::attach(&mut sim, &s, &dir, key_file, side)? {
+    if *async_upper && matches!(side, split::UpperSide::Local) {
+        return Ok(Err(Invalid(
+            "--async-upper: the upper level runs in this process; add --split or use `skibot lower`"
+                .into(),
+        )));
+    }
+    let child = match split::attach(&mut sim, &s, &dir, key_file, side, *async_upper)? {
         Ok(c) => c,
         Err(e) => return Ok(Err(e)),
     };

@@ -59,6 +59,7 @@ pub(crate) fn attach(
     dir: &Path,
     key_flag: Option<&Path>,
     side: &UpperSide,
+    asynchronous: bool,
 ) -> Result<std::result::Result<Option<Child>, Invalid>> {
     let addr = match side {
         UpperSide::Local => return Ok(Ok(None)),
@@ -92,8 +93,11 @@ pub(crate) fn attach(
             None
         }
     };
-    let remote =
-        RemoteUpper::accept(ep, s, SplitParams::default()).context("linking the two levels")?;
+    let params = SplitParams {
+        asynchronous,
+        ..Default::default()
+    };
+    let remote = RemoteUpper::accept(ep, s, params).context("linking the two levels")?;
     sim.set_upper(Box::new(remote));
     Ok(Ok(child))
 }

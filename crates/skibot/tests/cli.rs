@@ -1392,6 +1392,39 @@ fn a_taken_foxglove_port_is_refused_by_name() {
     assert!(!out.join("summary.json").exists());
 }
 
+/// `--async-upper` only where there is an upper level to not wait for, at the wall clock:
+/// without `--split` it is refused naming it, and without `--realtime` clap refuses it.
+#[test]
+fn async_upper_is_refused_where_it_cannot_apply() {
+    let out = tmp("async-alone");
+    let o = skibot(&[
+        "run",
+        "--realtime",
+        "--async-upper",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--async-upper") && err.contains("--split"),
+        "{err}"
+    );
+    assert!(!out.join("summary.json").exists());
+    let o = skibot(&[
+        "run",
+        "--split",
+        "--async-upper",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--realtime"), "{err}");
+}
+
 /// A run that saves camera and chase frames puts them into run.mcap as
 /// `foxglove.CompressedImage`, one message per saved frame.
 #[test]
