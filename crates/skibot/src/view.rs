@@ -95,8 +95,25 @@ pub(crate) fn loopback_server(
     Ok(Ok((server, addr)))
 }
 
+/// The answer to a request for `path`: the page, a vendored script, a file of the run or a
+/// saved camera frame; `None` for anything else.
+fn answer(dir: &Path, path: &str) -> Option<(Vec<u8>, &'static str)> {
+    if path == "/" {
+        Some((page(dir).into_bytes(), "text/html; charset=utf-8"))
+    } else if let Some((_, b)) = VENDOR.iter().find(|(p, _)| *p == path) {
+        Some((b.to_vec(), "text/javascript"))
+    } else if let Some(n) = path.strip_prefix("/run/") {
+        run_file(dir, n)
+    } else {
+        path.strip_prefix("/frames/")
+            .filter(|n| n.ends_with(".png"))
+            .and_then(|n| run_file(&dir.join("frames"), n))
+    }
+}
+
 /// Serves the run in `dir` on `127.0.0.1:port` (0: any free port) until interrupted; prints
-/// the address first.
+/// the address first. The server is hyper's, through axum (tiny_http left one of a browser's
+/// parallel requests unanswered now and then).
 pub(crate) fn serve(
     dir: &Path,
     port: u16,
@@ -113,44 +130,43 @@ pub(crate) fn serve(
             return Ok(Err(e));
         }
     }
-    let (server, addr) = match loopback_server(port)? {
-        Ok(v) => v,
-        Err(e) => return Ok(Err(e)),
+    let listener = match std::net::TcpListener::bind(("127.0.0.1", port)) {
+        Ok(l) => l,
+        Err(e) => return Ok(Err(Invalid(format!("--port {port}: {e}")))),
     };
+    let addr = listener.local_addr().context("the server's address")?;
+    listener
+        .set_nonblocking(true)
+        .context("the server's socket")?;
     println!("http://{addr}/");
-    let header = |k: &str, v: &str| {
-        tiny_http::Header::from_bytes(k.as_bytes(), v.as_bytes())
-            .map_err(|_| anyhow::anyhow!("header {k}"))
-    };
     let stop = crate::interrupt_flag();
-    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-        let Some(req) = server
-            .recv_timeout(std::time::Duration::from_millis(200))
-            .context("serving")?
-        else {
-            continue;
-        };
-        let url = req.url().split('?').next().unwrap_or("").to_string();
-        let (body, kind): (Vec<u8>, &str) = if url == "/" {
-            (page(dir).into_bytes(), "text/html; charset=utf-8")
-        } else if let Some((_, b)) = VENDOR.iter().find(|(p, _)| *p == url) {
-            (b.to_vec(), "text/javascript")
-        } else if let Some(f) = url.strip_prefix("/run/").and_then(|n| run_file(dir, n)) {
-            f
-        } else if let Some(f) = url
-            .strip_prefix("/frames/")
-            .filter(|n| n.ends_with(".png"))
-            .and_then(|n| run_file(&dir.join("frames"), n))
-        {
-            f
-        } else {
-            let _ =
-                req.respond(tiny_http::Response::from_string("not found").with_status_code(404));
-            continue;
-        };
-        let resp = tiny_http::Response::from_data(body).with_header(header("Content-Type", kind)?);
-        // a browser that went away is not an error of the server
-        let _ = req.respond(resp);
-    }
+    let dir = dir.to_path_buf();
+    let app = axum::Router::new().fallback(move |uri: axum::http::Uri| {
+        let dir = dir.clone();
+        async move {
+            use axum::http::{header, StatusCode};
+            use axum::response::IntoResponse;
+            match answer(&dir, uri.path()) {
+                Some((body, kind)) => ([(header::CONTENT_TYPE, kind)], body).into_response(),
+                None => (StatusCode::NOT_FOUND, "not found").into_response(),
+            }
+        }
+    });
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_io()
+        .enable_time()
+        .build()
+        .context("the server's runtime")?;
+    rt.block_on(async move {
+        let listener = tokio::net::TcpListener::from_std(listener)?;
+        axum::serve(listener, app)
+            .with_graceful_shutdown(async move {
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+                }
+            })
+            .await
+    })
+    .context("serving")?;
     Ok(Ok(()))
 }

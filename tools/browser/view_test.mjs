@@ -1,0 +1,90 @@
+// The 3D replay page in headless Chromium (Debian's `chromium`, driven by puppeteer-core):
+// `skibot view RUN_DIR` is started on a free port, the page must load without console errors,
+// the robot must move when the time slider moves, the camera pane must show a saved frame, and a
+// screenshot is kept. Exit status 1 on any failure.
+//
+//     node tools/browser/view_test.mjs SKIBOT RUN_DIR SCREENSHOT.png
+import { spawn } from 'node:child_process';
+import puppeteer from 'puppeteer-core';
+
+const [skibot, runDir, shot] = process.argv.slice(2);
+if (!skibot || !runDir || !shot) {
+  console.error('usage: node view_test.mjs SKIBOT RUN_DIR SCREENSHOT.png');
+  process.exit(2);
+}
+const fail = (msg) => { console.error('view test: ' + msg); process.exitCode = 1; };
+const t0 = Date.now();
+const since = () => ((Date.now() - t0) / 1000).toFixed(1) + ' s';
+
+const server = spawn(skibot, ['view', runDir, '--port', '0'], { stdio: ['ignore', 'pipe', 'inherit'] });
+const url = await new Promise((resolve, reject) => {
+  let text = '';
+  const timer = setTimeout(() => reject(new Error('no address printed by skibot view')), 30000);
+  server.stdout.on('data', (d) => {
+    text += d;
+    const m = text.match(/http:\/\/127\.0\.0\.1:\d+\/?/);
+    if (m) {
+      clearTimeout(timer);
+      resolve(m[0]);
+    }
+  });
+  server.on('exit', (c) => reject(new Error('skibot view exited with ' + c)));
+});
+
+const browser = await puppeteer.launch({
+  executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
+  headless: true,
+  args: ['--no-sandbox', '--enable-unsafe-swiftshader', '--use-angle=swiftshader', '--window-size=1280,900'],
+});
+try {
+  const page = await browser.newPage();
+  await page.setViewport({ width: 1280, height: 900 });
+  const errors = [];
+  page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+  page.on('pageerror', (e) => errors.push(String(e)));
+  page.on('requestfailed', (r) => errors.push('request failed: ' + r.url()));
+  page.on('response', (r) => { if (r.status() >= 400) errors.push(`${r.status()} for ${r.url()}`); });
+  const pending = new Set();
+  page.on('request', (r) => pending.add(r.url()));
+  page.on('requestfinished', (r) => pending.delete(r.url()));
+  page.on('requestfailed', (r) => pending.delete(r.url()));
+  await page.goto(url, { waitUntil: 'load', timeout: 30000 }).catch((e) => {
+    throw new Error(`${e.message}; requests still open: ${[...pending].join(', ')}`);
+  });
+  await page.waitForFunction(() => window.skibotView && window.skibotView.ready(), { timeout: 60000 })
+    .catch((e) => { throw new Error(`${e.message}; requests still open: ${[...pending].join(', ')}`); });
+  console.log(`run loaded after ${since()}`);
+  // pause, then the slider to two times: the robot must have moved down the slope between them
+  await page.click('#play');
+  const at = async (t) => page.evaluate((t) => {
+    const s = document.getElementById('slider');
+    s.value = String(t);
+    s.dispatchEvent(new Event('input'));
+    return window.skibotView.robotPosition();
+  }, t);
+  const a = await at(2.0);
+  const b = await at(8.0);
+  const moved = Math.hypot(b[0] - a[0], b[1] - a[1], b[2] - a[2]);
+  console.log(`robot at 2 s ${a.map((v) => v.toFixed(2))}, at 8 s ${b.map((v) => v.toFixed(2))}: moved ${moved.toFixed(2)} m`);
+  if (!(moved > 5.0)) fail(`the robot moved ${moved} m between 2 s and 8 s on the slider`);
+  // the camera pane: a saved frame shown (the page picks the frame at the slider's time)
+  await page.waitForFunction(() => {
+    const c = document.getElementById('cam');
+    return c.complete && c.naturalWidth > 0;
+  }, { timeout: 30000 }).catch(() => fail('the camera pane shows no image'));
+  const size = await page.evaluate(() => {
+    const c = document.getElementById('cam');
+    return [c.naturalWidth, c.naturalHeight];
+  });
+  console.log(`camera pane ${size[0]}x${size[1]}`);
+  // the two 3D views drew something other than their clear colour
+  const drawn = await page.evaluate(() => window.skibotView.colours());
+  console.log(`colours in the chase and free views: ${drawn}`);
+  if (drawn.some((n) => n < 5)) fail(`a 3D view looks empty: ${drawn} colours`);
+  await page.screenshot({ path: shot });
+  console.log(`screenshot: ${shot}`);
+  if (errors.length) fail('console errors: ' + errors.join(' | '));
+} finally {
+  await browser.close();
+  server.kill();
+}
