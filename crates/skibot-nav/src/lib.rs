@@ -500,6 +500,8 @@ pub struct Navigator {
     /// How far perception sees gates, m: a gate after the current one that would be within it
     /// and is not seen is taken not to be there.
     sight_m: f64,
+    /// Where across the slope the robot started, m.
+    start_y: f64,
 }
 
 fn side(color: FenceColor, flip: bool) -> f64 {
@@ -545,6 +547,7 @@ impl Navigator {
             aim_clearance: None,
             line: Polyline::default(),
             sight_m,
+            start_y: start[1],
         }
     }
 
@@ -755,13 +758,40 @@ impl Navigator {
         }
     }
 
+    /// Whether landmark `i` is not a gate by the course's geometry: another one ahead stands so
+    /// close along the slope that the robot could not pass both (less than half the run its
+    /// tightest S-turn, `2 sqrt(R dy)`, needs across their distance), and that one lies nearer
+    /// the line of the gates passed so far (the start, before the first). A box or a jacket of a
+    /// fence's colour beside a gate is dropped so.
+    fn contested(&self, i: usize) -> bool {
+        let r = 1.0
+            / self
+                .model
+                .ski
+                .curvature_abs(self.p.max_edging_deg.to_radians())
+                .max(1e-6);
+        let passed = self.landmarks[..self.count].iter().filter(|l| l.passed);
+        let (sum, n) = passed.fold((0.0, 0usize), |(s, n), l| (s + l.y, n + 1));
+        let axis = if n > 0 { sum / n as f64 } else { self.start_y };
+        let a = &self.landmarks[i];
+        let beside = |b: &Landmark| (a.x - b.x).abs() < (r * (a.y - b.y).abs()).sqrt();
+        (0..self.count).any(|j| {
+            let b = &self.landmarks[j];
+            j != i
+                && !b.passed
+                && b.n >= self.p.min_sightings
+                && beside(b)
+                && (b.y - axis).abs() < (a.y - axis).abs()
+        })
+    }
+
     /// The first gate ahead not yet passed, and the one after it.
     fn ahead(&self) -> (Option<usize>, Option<usize>) {
         let mut first: Option<usize> = None;
         let mut second: Option<usize> = None;
         for i in 0..self.count {
             let l = &self.landmarks[i];
-            if l.passed || l.n < self.p.min_sightings {
+            if l.passed || l.n < self.p.min_sightings || self.contested(i) {
                 continue;
             }
             match first {
@@ -1086,5 +1116,30 @@ mod last_gate_tests {
         // with a short sight, the same pose still assumes one
         let short = navigator([8.0, 1.0], 5.0);
         assert_eq!(short.pass_at([0.0, 0.0], 0, None, 0.5, 1.0).1, [24.0, 0.0]);
+    }
+
+    #[test]
+    fn a_landmark_the_robot_could_not_pass_beside_a_gate_is_not_taken_for_one() {
+        let mark = |x: f64, y: f64, color: FenceColor| Landmark {
+            x,
+            y,
+            color,
+            n: 10,
+            weight: 1.0,
+            passed: false,
+        };
+        let mut n = navigator([0.0, 0.0], 20.0);
+        // a red box 6.6 m across from the first blue gate, at nearly its distance down the slope
+        n.landmarks[0] = mark(14.4, -1.3, FenceColor::Blue);
+        n.landmarks[1] = mark(14.3, 5.3, FenceColor::Red);
+        n.landmarks[2] = mark(29.0, 1.5, FenceColor::Red);
+        n.count = 3;
+        assert!(n.contested(1) && !n.contested(0) && !n.contested(2));
+        assert_eq!(n.ahead(), (Some(0), Some(2)));
+        // gates 12 m apart 3 m across, as a tight slalom has them, are both gates
+        n.landmarks[1] = mark(26.4, 1.7, FenceColor::Red);
+        n.count = 2;
+        assert!(!n.contested(0) && !n.contested(1));
+        assert_eq!(n.ahead(), (Some(0), Some(1)));
     }
 }
