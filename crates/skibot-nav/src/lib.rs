@@ -758,12 +758,9 @@ impl Navigator {
         }
     }
 
-    /// Whether landmark `i` is not a gate by the course's geometry: another one ahead stands so
-    /// close along the slope that the robot could not pass both (less than half the run its
-    /// tightest S-turn, `2 sqrt(R dy)`, needs across their distance), and that one lies nearer
-    /// the line of the gates passed so far (the start, before the first). A box or a jacket of a
-    /// fence's colour beside a gate is dropped so.
-    fn contested(&self, i: usize) -> bool {
+    /// What [`Navigator::contested`] measures against: the tightest radius navigation asks
+    /// for, and the line of the gates passed so far (the start's, before the first).
+    fn plausibility(&self) -> (f64, f64) {
         let r = 1.0
             / self
                 .model
@@ -772,7 +769,15 @@ impl Navigator {
                 .max(1e-6);
         let passed = self.landmarks[..self.count].iter().filter(|l| l.passed);
         let (sum, n) = passed.fold((0.0, 0usize), |(s, n), l| (s + l.y, n + 1));
-        let axis = if n > 0 { sum / n as f64 } else { self.start_y };
+        (r, if n > 0 { sum / n as f64 } else { self.start_y })
+    }
+
+    /// Whether landmark `i` is not a gate by the course's geometry: another one ahead stands so
+    /// close along the slope that the robot could not pass both (less than half the run its
+    /// tightest S-turn, `2 sqrt(R dy)`, needs across their distance), and that one lies nearer
+    /// the line of the gates passed so far (the start, before the first). A box or a jacket of a
+    /// fence's colour beside a gate is dropped so. `r` and `axis` are [`Navigator::plausibility`]'s.
+    fn contested(&self, i: usize, r: f64, axis: f64) -> bool {
         let a = &self.landmarks[i];
         let beside = |b: &Landmark| (a.x - b.x).abs() < (r * (a.y - b.y).abs()).sqrt();
         (0..self.count).any(|j| {
@@ -789,9 +794,10 @@ impl Navigator {
     fn ahead(&self) -> (Option<usize>, Option<usize>) {
         let mut first: Option<usize> = None;
         let mut second: Option<usize> = None;
+        let (r, axis) = self.plausibility();
         for i in 0..self.count {
             let l = &self.landmarks[i];
-            if l.passed || l.n < self.p.min_sightings || self.contested(i) {
+            if l.passed || l.n < self.p.min_sightings || self.contested(i, r, axis) {
                 continue;
             }
             match first {
@@ -1134,12 +1140,14 @@ mod last_gate_tests {
         n.landmarks[1] = mark(14.3, 5.3, FenceColor::Red);
         n.landmarks[2] = mark(29.0, 1.5, FenceColor::Red);
         n.count = 3;
-        assert!(n.contested(1) && !n.contested(0) && !n.contested(2));
+        let (r, axis) = n.plausibility();
+        assert!(n.contested(1, r, axis) && !n.contested(0, r, axis) && !n.contested(2, r, axis));
         assert_eq!(n.ahead(), (Some(0), Some(2)));
         // gates 12 m apart 3 m across, as a tight slalom has them, are both gates
         n.landmarks[1] = mark(26.4, 1.7, FenceColor::Red);
         n.count = 2;
-        assert!(!n.contested(0) && !n.contested(1));
+        let (r, axis) = n.plausibility();
+        assert!(!n.contested(0, r, axis) && !n.contested(1, r, axis));
         assert_eq!(n.ahead(), (Some(0), Some(1)));
     }
 }
