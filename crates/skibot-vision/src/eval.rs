@@ -341,6 +341,23 @@ pub struct SetReport {
     /// Every false detection, to look at: the frame's image, the colour, the blob's centre and
     /// pixels, the distance it was given.
     pub false_detections: Vec<FalseDetection>,
+    /// Every fence fully in view, unoccluded, within 15 m that was not found, to look at.
+    pub misses: Vec<Miss>,
+}
+
+/// A fence in view that the detector did not find (see [`SetReport::misses`]).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Miss {
+    /// The frame's image file.
+    pub image: String,
+    /// The frame's light label.
+    pub light: String,
+    /// `"Blue"` or `"Red"`.
+    pub color: String,
+    /// The panel's centre in the image, px.
+    pub centre_px: [f64; 2],
+    /// Its distance, m.
+    pub distance_m: f64,
 }
 
 /// A detection that matches no fence in view (see [`SetReport::false_detections`]).
@@ -366,6 +383,7 @@ pub struct SetScorer {
     found: usize,
     false_count: usize,
     falses: Vec<FalseDetection>,
+    misses: Vec<Miss>,
     bearing_err: Vec<f64>,
     dist_err: Vec<f64>,
     dist_signed: Vec<f64>,
@@ -414,6 +432,14 @@ impl SetScorer {
                     self.dist_err.push((o.distance - d).abs() / d);
                     self.dist_signed.push((o.distance - d) / d);
                 }
+            } else if d <= 15.0 {
+                self.misses.push(Miss {
+                    image: frame.image.clone(),
+                    light: frame.light.clone(),
+                    color: format!("{:?}", f.color),
+                    centre_px: f.centre_px,
+                    distance_m: d,
+                });
             }
         }
         // a detection of a fence that is in view but occluded or far is not false
@@ -458,6 +484,7 @@ impl SetScorer {
                 .map(|(l, v, f)| (l.clone(), *v, *f as f64 / (*v).max(1) as f64))
                 .collect(),
             false_detections: self.falses.clone(),
+            misses: self.misses.clone(),
         }
     }
 }
@@ -539,4 +566,72 @@ pub fn render_set(
         renderer: "skibot's own renderer (skibot vision export-set)".into(),
         frames: out,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fence(color: FenceColor, bearing_deg: f64, distance_m: f64) -> SetFence {
+        SetFence {
+            color,
+            bearing_deg,
+            distance_m,
+            in_view: true,
+            occluded: false,
+            centre_px: [160.0 - bearing_deg * 4.0, 110.0],
+            corners_px: [[0.0; 2]; 4],
+        }
+    }
+
+    fn found(color: FenceColor, bearing_deg: f64, distance: f64) -> Detection {
+        Detection {
+            color,
+            pixels: 40,
+            centre: [160.0 - bearing_deg * 4.0, 110.0],
+            corners: [[0.0; 2]; 4],
+            angle: 0.0,
+            bearing: bearing_deg.to_radians(),
+            distance,
+        }
+    }
+
+    #[test]
+    fn the_set_score_lists_each_miss_and_each_false_detection() {
+        let frame = SetFrame {
+            image: "a.png".into(),
+            light: "fog".into(),
+            camera: SetCamera {
+                width: 320,
+                height: 200,
+                fov_deg: 78.0,
+                pitch_deg: 10.0,
+                roll_deg: 0.0,
+            },
+            fences: vec![
+                fence(FenceColor::Blue, 5.0, 8.0),
+                fence(FenceColor::Red, -10.0, 12.0),
+                // beyond 15 m: neither visible nor missed
+                fence(FenceColor::Red, 20.0, 18.0),
+            ],
+        };
+        let dets = [
+            found(FenceColor::Blue, 5.5, 8.4),
+            // the red fence's bearing but blue: false, and the red fence missed
+            found(FenceColor::Blue, -10.0, 12.0),
+        ];
+        let mut s = SetScorer::default();
+        s.add(&frame, &dets);
+        let r = s.report();
+        assert_eq!((r.visible_within_15m, r.detected_within_15m), (2, 1));
+        assert_eq!(r.misses.len(), 1);
+        assert_eq!(
+            (r.misses[0].color.as_str(), r.misses[0].light.as_str()),
+            ("Red", "fog")
+        );
+        assert!((r.misses[0].distance_m - 12.0).abs() < 1e-12);
+        assert_eq!(r.false_detections.len(), 1);
+        assert!((r.false_per_frame - 1.0).abs() < 1e-12);
+        assert!((r.distance_error_median[0] - 0.05).abs() < 1e-12);
+    }
 }
