@@ -40,6 +40,8 @@ pub const TAG_LEN: usize = 32;
 pub const MAX_FRAME: usize = 2048;
 /// Largest payload, bytes.
 pub const MAX_PAYLOAD: usize = MAX_FRAME - HEADER_LEN - TAG_LEN;
+/// The receive buffer an endpoint asks the system for, bytes (a few camera images' parts).
+pub const RECV_BUFFER: usize = 1 << 21;
 /// Shortest key, bytes.
 pub const MIN_KEY: usize = 16;
 const AUTHENTICATED: u16 = 1;
@@ -58,6 +60,11 @@ pub enum Kind {
     Bye = 4,
     /// The upper level's last words after `Bye` (payload: what it estimated).
     Final = 5,
+    /// A part of the camera's image for one upper step (a raw payload, not postcard: the
+    /// layout is the sender's, see skibot-sim's `split`).
+    Image = 6,
+    /// The parts of an image that did not arrive (a raw payload: one bit per part).
+    Missing = 7,
 }
 
 impl Kind {
@@ -68,6 +75,8 @@ impl Kind {
             3 => Kind::Output,
             4 => Kind::Bye,
             5 => Kind::Final,
+            6 => Kind::Image,
+            7 => Kind::Missing,
             _ => return None,
         })
     }
@@ -210,6 +219,27 @@ pub fn encode<T: Serialize>(
         }
         Err(e) => return Err(LinkError::Encode(e.to_string())),
     };
+    Ok(seal(key, kind, seq, len, out))
+}
+
+/// Writes a frame with the raw `payload` (at most [`MAX_PAYLOAD`] bytes) into `out`, returning
+/// its length.
+pub fn encode_raw(
+    key: Option<&Key>,
+    kind: Kind,
+    seq: u32,
+    payload: &[u8],
+    out: &mut [u8; MAX_FRAME],
+) -> Result<usize, LinkError> {
+    if payload.len() > MAX_PAYLOAD {
+        return Err(LinkError::TooLarge(payload.len()));
+    }
+    out[HEADER_LEN..HEADER_LEN + payload.len()].copy_from_slice(payload);
+    Ok(seal(key, kind, seq, payload.len(), out))
+}
+
+/// The header and tag around a payload of `len` bytes already in place.
+fn seal(key: Option<&Key>, kind: Kind, seq: u32, len: usize, out: &mut [u8; MAX_FRAME]) -> usize {
     out[0..4].copy_from_slice(&MAGIC);
     out[4] = VERSION;
     out[5] = kind as u8;
@@ -223,9 +253,9 @@ pub fn encode<T: Serialize>(
             let mut mac = k.mac();
             mac.update(&out[..end]);
             out[end..end + TAG_LEN].copy_from_slice(&mac.finalize().into_bytes());
-            Ok(end + TAG_LEN)
+            end + TAG_LEN
         }
-        None => Ok(end),
+        None => end,
     }
 }
 
@@ -355,6 +385,8 @@ impl Endpoint {
             what: format!("binding {addr}"),
             source,
         })?;
+        // room for a camera image's parts in a burst (the system may grant less)
+        let _ = socket2::SockRef::from(&socket).set_recv_buffer_size(RECV_BUFFER);
         Ok(Self {
             socket,
             key,
@@ -381,6 +413,18 @@ impl Endpoint {
         payload: &T,
     ) -> Result<(), LinkError> {
         let n = encode(self.key.as_ref(), kind, seq, payload, &mut self.out)?;
+        self.send_bytes(to, n)
+    }
+
+    /// Sends one frame with a raw payload (at most [`MAX_PAYLOAD`] bytes) to `to`.
+    pub fn send_payload_bytes(
+        &mut self,
+        to: SocketAddr,
+        kind: Kind,
+        seq: u32,
+        payload: &[u8],
+    ) -> Result<(), LinkError> {
+        let n = encode_raw(self.key.as_ref(), kind, seq, payload, &mut self.out)?;
         self.send_bytes(to, n)
     }
 
@@ -504,6 +548,11 @@ impl Endpoint {
         }
     }
 
+    /// The raw payload of the last received frame `r`.
+    pub fn payload_bytes(&self, r: &Received) -> &[u8] {
+        &self.buf[HEADER_LEN..HEADER_LEN + r.header.len]
+    }
+
     /// The payload of the last received frame.
     pub fn payload<T: DeserializeOwned>(&mut self, r: &Received) -> Result<T, Rejected> {
         let p = &self.buf[HEADER_LEN..HEADER_LEN + r.header.len];
@@ -609,6 +658,29 @@ mod tests {
             encode(None, Kind::Final, 1, &big, &mut out),
             Err(LinkError::TooLarge(_))
         ));
+        assert!(matches!(
+            encode_raw(None, Kind::Image, 1, &big, &mut out),
+            Err(LinkError::TooLarge(n)) if n == MAX_PAYLOAD + 1
+        ));
+    }
+
+    #[test]
+    fn raw_payloads_round_trip_and_are_authenticated() {
+        let bytes: Vec<u8> = (0..MAX_PAYLOAD).map(|i| (i * 7 % 251) as u8).collect();
+        let k = key();
+        let mut a = Endpoint::bind(parse_addr("127.0.0.1:0").unwrap(), Some(k.clone())).unwrap();
+        let mut b = Endpoint::bind(parse_addr("127.0.0.1:0").unwrap(), Some(k.clone())).unwrap();
+        let to = b.local_addr().unwrap();
+        a.send_payload_bytes(to, Kind::Image, 9, &bytes).unwrap();
+        let r = b.recv(Duration::from_secs(2), None).unwrap().unwrap();
+        assert_eq!((r.header.kind, r.header.seq), (Kind::Image, 9));
+        assert_eq!(b.payload_bytes(&r), &bytes[..]);
+        // a flipped pixel byte is forged
+        let mut out = [0u8; MAX_FRAME];
+        let n = encode_raw(Some(&k), Kind::Image, 9, &bytes, &mut out).unwrap();
+        assert_eq!(n, MAX_FRAME);
+        out[HEADER_LEN + 100] ^= 4;
+        assert_eq!(decode_header(Some(&k), &out[..n]), Err(Rejected::Forged));
     }
 
     #[test]

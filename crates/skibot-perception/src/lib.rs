@@ -120,13 +120,19 @@ impl VisionPerceiver {
 
 impl Perceiver for VisionPerceiver {
     /// The previous frame's report (one frame of latency); this frame's is kept for the next
-    /// step. Without an image nothing new is seen.
+    /// step. Without an image (the camera gave none) nothing is seen, and the frame in the
+    /// pipeline is lost with it.
     fn perceive(&mut self, i: &PerceptionInput) -> Perception {
-        let p = match i.image {
-            Some(img) => self.report(i, img),
-            None => Perception::nothing(i.t, self.lost_distance),
-        };
-        std::mem::replace(&mut self.pending, p)
+        match i.image {
+            Some(img) => {
+                let p = self.report(i, img);
+                std::mem::replace(&mut self.pending, p)
+            }
+            None => {
+                self.pending = Perception::nothing(i.t, self.lost_distance);
+                self.pending
+            }
+        }
     }
 
     fn detections(&self) -> &[Detection] {

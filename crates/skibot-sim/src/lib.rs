@@ -300,8 +300,10 @@ impl Simulation {
     }
 
     /// Perception for the upper step at `t`: the camera and vision, or the geometric model of
-    /// what the camera would see, from the true pose (the world's side of the camera).
-    fn perceive(&mut self, t: f64, up: &LowerState, gps_speed: f64) {
+    /// what the camera would see, from the true pose (the world's side of the camera). A camera
+    /// blackout delivers no image. When the upper level [sees](UpperLevel::sees), the image is
+    /// its to perceive: returns whether there is one to hand it.
+    fn perceive(&mut self, t: f64, up: &LowerState, gps_speed: f64) -> bool {
         // the camera looks along the direction of travel from above the skis
         let st = &self.plant.state;
         let tr = &st.truth;
@@ -316,7 +318,11 @@ impl Simulation {
                 Some(&v.image)
             }
             _ => None,
-        };
+        }
+        .filter(|_| !blackout);
+        if self.upper.sees() {
+            return image.is_some();
+        }
         self.perception = self.perceiver.perceive(&PerceptionInput {
             t,
             lower: up,
@@ -328,6 +334,7 @@ impl Simulation {
         if blackout {
             self.perception = Perception::nothing(t, self.scenario.perception.range_m);
         }
+        false
     }
 
     /// Runs one control tick and returns its record.
@@ -340,20 +347,28 @@ impl Simulation {
         if self.upper_level_due() {
             self.seq += 1;
             let up = self.record.lower;
-            if self.scenario.upper == Upper::Navigation {
-                self.perceive(t, &up, sensor.gps_speed);
-            }
+            let frame =
+                self.scenario.upper == Upper::Navigation && self.perceive(t, &up, sensor.gps_speed);
             let input = UpperInput {
                 t,
                 seq: self.seq,
                 lower: up,
                 gps_speed: sensor.gps_speed,
                 perception: self.perception,
+                frame,
             };
-            let answer = self.upper.step(&input);
-            if let Some(a) = &answer {
-                if self.scenario.upper == Upper::Navigation {
+            let image = self.vision.as_ref().map(|v| &v.image).filter(|_| frame);
+            let answer = self.upper.step(&input, image);
+            if self.scenario.upper == Upper::Navigation {
+                if let Some(a) = &answer {
                     self.nav = a.nav;
+                }
+                // an upper level that sees reports what it perceived
+                if self.upper.sees() {
+                    self.perception = answer.map_or_else(
+                        || Perception::nothing(t, self.scenario.perception.range_m),
+                        |a| a.perception,
+                    );
                 }
             }
             // the upper level's command goes down the link, unless the upper level is silent

@@ -18,6 +18,18 @@
 //!    watchdog takes over if that goes on. The upper level answers a repeated input with its
 //!    cached answer (it never steps twice) and drops older ones as replays; the lower level
 //!    drops answers to other steps.
+//!
+//!    With vision, the robot's vision runs in the upper level, as in the paper: the lower
+//!    level's process renders the camera's image (the world's side of the camera) and sends it
+//!    before the step's input as `Image(seq)` parts, each a 12-byte head (width and height,
+//!    u16; the part's index and the count of parts, u32; little-endian) and the next at most
+//!    [`PART_BYTES`] bytes of the image's `r g b` rows, authenticated like every frame. The
+//!    input says whether an image went with it; the upper level answers only once it holds
+//!    every part (it asks for those lost with `Missing(seq)`, one bit per part, and the lower
+//!    level sends them and the input again; in lock-step every part is also sent again with a
+//!    resent input), runs the detector and
+//!    the size filter on it with its own camera model, and answers the perception navigation
+//!    used, which the lower level logs. A camera blackout sends no image.
 //! 3. At the end the lower level sends `Bye`; the upper level answers `Final` with its gate
 //!    estimates and exits.
 
@@ -25,11 +37,14 @@ use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
-use skibot_link::{Endpoint, Key, Kind, LinkCounts, LinkError};
+use skibot_link::{Endpoint, Key, Kind, LinkCounts, LinkError, MAX_PAYLOAD};
 use skibot_nav::Landmark;
+use skibot_perception::{Perceiver, PerceptionInput};
+use skibot_vision::Image;
 
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, Upper};
 use crate::upper::{LocalUpper, UpperInput, UpperLevel, UpperOutput};
+use crate::PerceptionSource;
 
 /// The protocol's version (in `Hello`).
 pub const PROTOCOL: u32 = 1;
@@ -37,6 +52,122 @@ pub const PROTOCOL: u32 = 1;
 pub const RESEND: Duration = Duration::from_millis(50);
 /// Most gate estimates `Final` carries.
 const MAX_FINAL: usize = 32;
+/// Bytes of an image part's own head.
+const PART_HEAD: usize = 12;
+/// Image bytes in a part (the last may carry fewer).
+pub const PART_BYTES: usize = MAX_PAYLOAD - PART_HEAD;
+
+/// The robot's vision runs in the upper level (see the module's step 2).
+fn upper_sees(s: &Scenario) -> bool {
+    s.upper == Upper::Navigation && s.perception.source == PerceptionSource::Vision
+}
+
+/// Sends the parts of `img` for which `wanted` holds as the `Image(seq)` parts to `to` (no
+/// allocation).
+fn send_image(
+    ep: &mut Endpoint,
+    to: SocketAddr,
+    seq: u32,
+    img: &Image,
+    wanted: impl Fn(usize) -> bool,
+) -> Result<(), LinkError> {
+    let bytes = img.bytes();
+    let count = bytes.len().div_ceil(PART_BYTES) as u32;
+    let mut part = [0u8; MAX_PAYLOAD];
+    part[0..2].copy_from_slice(&(img.width as u16).to_le_bytes());
+    part[2..4].copy_from_slice(&(img.height as u16).to_le_bytes());
+    part[8..12].copy_from_slice(&count.to_le_bytes());
+    for (k, chunk) in bytes
+        .chunks(PART_BYTES)
+        .enumerate()
+        .filter(|(k, _)| wanted(*k))
+    {
+        part[4..8].copy_from_slice(&(k as u32).to_le_bytes());
+        part[PART_HEAD..PART_HEAD + chunk.len()].copy_from_slice(chunk);
+        ep.send_payload_bytes(to, Kind::Image, seq, &part[..PART_HEAD + chunk.len()])?;
+    }
+    Ok(())
+}
+
+/// Part `k` is marked in the bit set `bits` (`Missing`'s payload).
+fn marked(bits: &[u8], k: usize) -> bool {
+    bits.get(k / 8).is_some_and(|b| b & (1 << (k % 8)) != 0)
+}
+
+/// The upper level's side of the camera: the image of the newest step put together from its
+/// parts (buffers allocated once, at the camera's size).
+#[derive(Debug)]
+struct Assembly {
+    image: Image,
+    seq: u32,
+    got: Vec<bool>,
+    have: usize,
+}
+
+impl Assembly {
+    fn new(width: usize, height: usize) -> Self {
+        let image = Image::new(width, height);
+        let parts = image.bytes().len().div_ceil(PART_BYTES);
+        Self {
+            image,
+            seq: 0,
+            got: vec![false; parts],
+            have: 0,
+        }
+    }
+
+    /// Takes the part `p` of step `seq`; `false` when it is not a part of this camera's
+    /// images (malformed). Parts of an older step than the newest are ignored.
+    fn take(&mut self, seq: u32, p: &[u8]) -> bool {
+        if p.len() < PART_HEAD {
+            return false;
+        }
+        let u16_at = |i: usize| u16::from_le_bytes([p[i], p[i + 1]]) as usize;
+        let u32_at = |i: usize| u32::from_le_bytes([p[i], p[i + 1], p[i + 2], p[i + 3]]) as usize;
+        let (w, h, index, count) = (u16_at(0), u16_at(2), u32_at(4), u32_at(8));
+        let total = self.image.rgb.len() * 3;
+        if (w, h) != (self.image.width, self.image.height)
+            || count != self.got.len()
+            || index >= count
+            || p.len() - PART_HEAD != PART_BYTES.min(total - index * PART_BYTES)
+        {
+            return false;
+        }
+        if seq < self.seq {
+            return true;
+        }
+        if seq > self.seq {
+            self.seq = seq;
+            self.got.fill(false);
+            self.have = 0;
+        }
+        if !self.got[index] {
+            let start = index * PART_BYTES;
+            self.image.rgb.as_flattened_mut()[start..start + p.len() - PART_HEAD]
+                .copy_from_slice(&p[PART_HEAD..]);
+            self.got[index] = true;
+            self.have += 1;
+        }
+        true
+    }
+
+    /// Every part of step `seq` is here.
+    fn complete(&self, seq: u32) -> bool {
+        self.seq == seq && self.have == self.got.len()
+    }
+
+    /// The parts of step `seq` not here, one bit each, into `bits`; their bytes.
+    fn missing(&self, seq: u32, bits: &mut [u8; MAX_PAYLOAD]) -> usize {
+        let n = self.got.len().div_ceil(8).min(MAX_PAYLOAD);
+        bits[..n].fill(0);
+        for (k, got) in self.got.iter().enumerate().take(n * 8) {
+            if !(*got && self.seq == seq) {
+                bits[k / 8] |= 1 << (k % 8);
+            }
+        }
+        n
+    }
+}
 
 /// `Hello`'s payload.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -116,6 +247,10 @@ pub struct RemoteUpper {
     params: SplitParams,
     /// Asynchronous: the newest step answered and applied.
     applied: u32,
+    /// The robot's vision runs in the upper level.
+    sees: bool,
+    /// The last `Missing` bit set.
+    missing: Box<[u8; MAX_PAYLOAD]>,
 }
 
 impl RemoteUpper {
@@ -159,17 +294,29 @@ impl RemoteUpper {
                 landmarks: Vec::new(),
                 params,
                 applied: 0,
+                sees: upper_sees(scenario),
+                missing: Box::new([0; MAX_PAYLOAD]),
             });
         }
     }
 
-    /// The answer to step `seq`, waiting at most until `deadline`.
-    fn answer(&mut self, seq: u32, input: &UpperInput, deadline: Instant) -> Option<UpperOutput> {
+    /// The answer to step `seq`, waiting at most until `deadline`; `image` goes before the
+    /// input each time it is sent.
+    fn answer(
+        &mut self,
+        seq: u32,
+        input: &UpperInput,
+        image: Option<&Image>,
+        deadline: Instant,
+    ) -> Option<UpperOutput> {
         loop {
             let now = Instant::now();
             if now >= deadline {
                 self.ep.counts.timeouts += 1;
                 return None;
+            }
+            if let Some(img) = image {
+                send_image(&mut self.ep, self.peer, seq, img, |_| true).ok()?;
             }
             self.ep.send(self.peer, Kind::Input, seq, input).ok()?;
             let until = (now + RESEND).min(deadline);
@@ -182,6 +329,16 @@ impl RemoteUpper {
                         if let Ok(out) = self.ep.payload::<UpperOutput>(&r) {
                             return Some(out);
                         }
+                    }
+                    // parts of this step's image lost: those again, then the input
+                    Kind::Missing if r.header.seq == seq => {
+                        let Some(img) = image else { continue };
+                        let bits = self.ep.payload_bytes(&r);
+                        let n = bits.len().min(MAX_PAYLOAD);
+                        self.missing[..n].copy_from_slice(&bits[..n]);
+                        let bits = &self.missing[..n];
+                        send_image(&mut self.ep, self.peer, seq, img, |k| marked(bits, k)).ok()?;
+                        self.ep.send(self.peer, Kind::Input, seq, input).ok()?;
                     }
                     Kind::Output => self.ep.counts.replayed += 1,
                     // a hello again (the answer to it was lost): answer it again
@@ -198,8 +355,8 @@ impl RemoteUpper {
 
 impl RemoteUpper {
     /// Asynchronous: the newest answer that has come back since the last step (none if none
-    /// has), then this step's input, sent once.
-    fn step_async(&mut self, input: &UpperInput) -> Option<UpperOutput> {
+    /// has), then this step's image and input, sent once.
+    fn step_async(&mut self, input: &UpperInput, image: Option<&Image>) -> Option<UpperOutput> {
         let mut newest: Option<(u32, UpperOutput)> = None;
         while let Ok(Some(r)) = self.ep.try_recv(Some(self.peer)) {
             match r.header.kind {
@@ -219,6 +376,9 @@ impl RemoteUpper {
                 _ => {}
             }
         }
+        if let Some(img) = image {
+            let _ = send_image(&mut self.ep, self.peer, input.seq, img, |_| true);
+        }
         let _ = self.ep.send(self.peer, Kind::Input, input.seq, input);
         let (seq, out) = newest?;
         self.applied = seq;
@@ -228,14 +388,18 @@ impl RemoteUpper {
 }
 
 impl UpperLevel for RemoteUpper {
-    fn step(&mut self, input: &UpperInput) -> Option<UpperOutput> {
+    fn step(&mut self, input: &UpperInput, image: Option<&Image>) -> Option<UpperOutput> {
         if self.params.asynchronous {
-            return self.step_async(input);
+            return self.step_async(input, image);
         }
         let deadline = Instant::now() + self.params.answer_timeout;
-        let out = self.answer(input.seq, input, deadline)?;
+        let out = self.answer(input.seq, input, image, deadline)?;
         self.heading = out.heading;
         Some(out)
+    }
+
+    fn sees(&self) -> bool {
+        self.sees
     }
 
     fn heading(&self) -> f64 {
@@ -279,6 +443,10 @@ pub struct ServeReport {
     pub steps: u64,
     /// Inputs answered from the cache (the lower level sent again).
     pub repeated: u64,
+    /// Camera images put together and perceived here (vision in the upper level).
+    pub frames: u64,
+    /// Inputs whose image had lost parts, asked for again.
+    pub missing: u64,
     /// The link's counts.
     pub link: LinkCounts,
 }
@@ -323,8 +491,16 @@ pub fn serve(
     // 2. answer each step once, the same answer to a repeated input
     let model = skibot_model::RobotModel::new(&scenario.robot, &scenario.ski, &scenario.motor);
     let mut upper = LocalUpper::new(scenario, &model);
+    // the robot's vision, with the camera's image put together from its parts
+    let cam = &scenario.camera;
+    let mut vision = upper_sees(scenario).then(|| {
+        let assembly = Assembly::new(cam.width, cam.height);
+        let perceiver = crate::vision::Vision::perceiver(scenario, &assembly.image);
+        (assembly, perceiver)
+    });
     let mut last: Option<(u32, UpperOutput)> = None;
-    let (mut steps, mut repeated) = (0, 0);
+    let (mut steps, mut repeated, mut frames, mut missing) = (0, 0, 0, 0);
+    let mut bits = Box::new([0u8; MAX_PAYLOAD]);
     loop {
         let Some(r) = ep.recv(params.idle_timeout, Some(lower))? else {
             return Err(SplitError::LowerSilent(params.idle_timeout.as_secs_f64()));
@@ -339,20 +515,48 @@ pub fn serve(
                     }
                     Some((s, _)) if seq < s => ep.counts.replayed += 1,
                     _ => {
-                        let Ok(input) = ep.payload::<UpperInput>(&r) else {
+                        let Ok(mut input) = ep.payload::<UpperInput>(&r) else {
                             continue;
                         };
                         if input.seq != seq {
                             ep.counts.malformed += 1;
                             continue;
                         }
-                        let Some(out) = upper.step(&input) else {
+                        if let Some((assembly, perceiver)) = vision.as_mut() {
+                            // an image not whole yet: ask for the parts it lacks
+                            if input.frame && !assembly.complete(seq) {
+                                missing += 1;
+                                let n = assembly.missing(seq, &mut bits);
+                                ep.send_payload_bytes(lower, Kind::Missing, seq, &bits[..n])?;
+                                continue;
+                            }
+                            frames += u64::from(input.frame);
+                            input.perception = perceiver.perceive(&PerceptionInput {
+                                t: input.t,
+                                lower: &input.lower,
+                                heading: upper.heading(),
+                                gps_speed: input.gps_speed,
+                                image: input.frame.then_some(&assembly.image),
+                                world_pose: [0.0; 3],
+                            });
+                        }
+                        let Some(out) = upper.step(&input, None) else {
                             continue;
                         };
                         steps += 1;
                         last = Some((seq, out));
                         ep.send(lower, Kind::Output, seq, &out)?;
                     }
+                }
+            }
+            Kind::Image => {
+                let ok = match vision.as_mut() {
+                    Some((assembly, _)) => assembly.take(r.header.seq, ep.payload_bytes(&r)),
+                    None => false,
+                };
+                if !ok {
+                    ep.counts.received -= 1;
+                    ep.counts.malformed += 1;
                 }
             }
             Kind::Bye => {
@@ -365,6 +569,8 @@ pub fn serve(
                 return Ok(ServeReport {
                     steps,
                     repeated,
+                    frames,
+                    missing,
                     link: ep.counts,
                 });
             }

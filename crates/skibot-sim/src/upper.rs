@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use skibot_model::RobotModel;
 use skibot_msgs::{LowerCommand, LowerState, Perception};
 use skibot_nav::{Landmark, NavDetail, Navigator};
+use skibot_vision::Image;
 
 use crate::programme::{Programme, ProgrammeRunner};
 use crate::scenario::{Scenario, Upper};
@@ -23,8 +24,11 @@ pub struct UpperInput {
     pub lower: LowerState,
     /// The GPS speed the lower level last read, m/s.
     pub gps_speed: f64,
-    /// What perception reported for this step.
+    /// What perception reported for this step (the world's geometric model; with vision in an
+    /// upper level that [sees](UpperLevel::sees), what it perceives itself replaces it).
     pub perception: Perception,
+    /// The camera's image of this step went with the input (to an upper level that sees).
+    pub frame: bool,
 }
 
 /// What the upper level answers.
@@ -37,13 +41,23 @@ pub struct UpperOutput {
     /// The heading navigation estimates after the step, rad (the camera's bearings are
     /// measured from it).
     pub heading: f64,
+    /// The perception navigation used in the step (the input's, or what an upper level that
+    /// sees made of the image), for the lower level's log.
+    pub perception: Perception,
 }
 
 /// An upper level: navigation or the radius programme, here or elsewhere.
 pub trait UpperLevel: Send {
-    /// One step. `None`: no answer came (a remote upper level that timed out); the lower
-    /// level then gets no command this step.
-    fn step(&mut self, input: &UpperInput) -> Option<UpperOutput>;
+    /// One step, with the camera's image of it when the upper level [sees](UpperLevel::sees)
+    /// and the camera gave one. `None`: no answer came (a remote upper level that timed out);
+    /// the lower level then gets no command this step.
+    fn step(&mut self, input: &UpperInput, image: Option<&Image>) -> Option<UpperOutput>;
+    /// It runs the robot's vision itself (an upper level in another process, as in the
+    /// paper's split): the simulation hands it each camera image and logs the perception of
+    /// its answers, instead of running the vision pipeline in its own process.
+    fn sees(&self) -> bool {
+        false
+    }
     /// The heading navigation estimates now, rad.
     fn heading(&self) -> f64;
     /// The gates estimated so far (paper fig. 19).
@@ -88,7 +102,7 @@ impl LocalUpper {
 }
 
 impl UpperLevel for LocalUpper {
-    fn step(&mut self, i: &UpperInput) -> Option<UpperOutput> {
+    fn step(&mut self, i: &UpperInput, _image: Option<&Image>) -> Option<UpperOutput> {
         Some(match self.upper {
             Upper::Programme => UpperOutput {
                 command: self
@@ -96,6 +110,7 @@ impl UpperLevel for LocalUpper {
                     .command(&self.programme, &self.model, i.t, &i.lower, i.seq),
                 nav: NavDetail::default(),
                 heading: self.navigator.pose()[2],
+                perception: i.perception,
             },
             Upper::Navigation => {
                 let (command, nav) =
@@ -105,6 +120,7 @@ impl UpperLevel for LocalUpper {
                     command,
                     nav,
                     heading: self.navigator.pose()[2],
+                    perception: i.perception,
                 }
             }
         })
@@ -147,7 +163,7 @@ impl ExternalUpper {
 }
 
 impl UpperLevel for ExternalUpper {
-    fn step(&mut self, input: &UpperInput) -> Option<UpperOutput> {
+    fn step(&mut self, input: &UpperInput, _image: Option<&Image>) -> Option<UpperOutput> {
         if let Ok(mut b) = self.inbox.lock() {
             *b = Some(*input);
         }

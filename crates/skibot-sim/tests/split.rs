@@ -22,6 +22,14 @@ fn log_of(s: &Scenario, remote: Option<RemoteUpper>) -> (Vec<u8>, skibot_sim::Su
 }
 
 fn split_run(s: &Scenario, key: Option<Key>) -> (Vec<u8>, skibot_sim::Summary) {
+    let (log, summary, _) = split_run_report(s, key);
+    (log, summary)
+}
+
+fn split_run_report(
+    s: &Scenario,
+    key: Option<Key>,
+) -> (Vec<u8>, skibot_sim::Summary, skibot_sim::split::ServeReport) {
     let ep = RemoteUpper::bind("127.0.0.1:0".parse().unwrap(), key.clone()).unwrap();
     let addr = ep.local_addr().unwrap();
     let upper_s = s.clone();
@@ -33,7 +41,7 @@ fn split_run(s: &Scenario, key: Option<Key>) -> (Vec<u8>, skibot_sim::Summary) {
         .unwrap()
         .expect("the upper level serves to the end");
     assert!(report.steps > 500, "{report:?}");
-    out
+    (out.0, out.1, report)
 }
 
 #[test]
@@ -50,6 +58,37 @@ fn a_split_run_logs_what_the_in_process_run_logs() {
         assert_eq!(udp.timeouts, 0);
         assert!(udp.received > 500 && udp.forged == 0, "{udp:?}");
     }
+}
+
+/// With vision the detector runs in the upper level's process on the images sent over the
+/// link: the run logs what the in-process run logs (perception included), through a camera
+/// blackout too, where no image is sent.
+#[test]
+fn vision_runs_in_the_upper_level_on_the_images_it_is_sent() {
+    let s = Scenario::from_toml(
+        "[perception]\nsource = \"vision\"\n[sim]\nduration_s = 20.0\n\
+         [faults]\ncamera_blackout = [[3.0, 4.0]]\n",
+        "vision-split",
+    )
+    .unwrap();
+    let (local, ls) = log_of(&s, None);
+    let key = Key::new(b"a key for this test only").unwrap();
+    let (split, ss, report) = split_run_report(&s, Some(key));
+    assert_eq!(ls.gates_passed, ss.gates_passed);
+    assert!(ss.gates_passed >= 4, "{ss:?}");
+    assert!(split == local, "the split vision run's log differs");
+    // every step but the blackout's 30 had its image perceived in the upper level
+    let blind = (report.steps - report.frames) as i64;
+    assert!((blind - 30).abs() <= 1, "{report:?}");
+    let udp = ss.udp.expect("a split run reports its link");
+    // each image is about a hundred parts
+    assert!(udp.sent > 90 * report.frames, "{udp:?}");
+    assert_eq!((udp.timeouts, udp.forged, udp.malformed), (0, 0, 0));
+    assert_eq!(
+        (report.link.malformed, report.link.forged),
+        (0, 0),
+        "{report:?}"
+    );
 }
 
 #[test]
@@ -119,7 +158,7 @@ fn replayed_answers_are_dropped_and_counted() {
             match r.header.kind {
                 Kind::Input => {
                     let input: UpperInput = ep.payload(&r).unwrap();
-                    let out = upper.step(&input).unwrap();
+                    let out = upper.step(&input, None).unwrap();
                     if let Some((seq, old)) = previous {
                         ep.send(addr, Kind::Output, seq, &old).unwrap();
                         replays += 1;
@@ -188,4 +227,76 @@ fn an_asynchronous_split_run_takes_each_answer_once_and_never_waits() {
     assert_ne!(summary.outcome, Outcome::Fell);
     // the watchdog held the robot only until the first answer came
     assert!(summary.watchdog_held_s < 0.2, "{}", summary.watchdog_held_s);
+}
+
+/// A lower level written here, to the documented layout: it sends an image's parts but one,
+/// and the upper level asks for that one (`Missing`) before it answers; a part that does not
+/// fit the camera is counted as malformed.
+#[test]
+fn an_image_with_a_lost_part_is_asked_for_again() {
+    use skibot_link::MAX_PAYLOAD;
+    use skibot_sim::split::PART_BYTES;
+    let s = Scenario::from_toml("[perception]\nsource = \"vision\"\n", "vision").unwrap();
+    let mut ep = Endpoint::bind("127.0.0.1:0".parse().unwrap(), None).unwrap();
+    let addr = ep.local_addr().unwrap();
+    let upper_s = s.clone();
+    let upper = std::thread::spawn(move || serve(addr, None, &upper_s, SplitParams::default()));
+    let hello = skibot_sim::split::Hello {
+        protocol: skibot_sim::split::PROTOCOL,
+        scenario: skibot_link::digest(s.to_toml().as_bytes()),
+    };
+    let r = ep.recv(Duration::from_secs(10), None).unwrap().unwrap();
+    assert_eq!(r.header.kind, Kind::Hello);
+    let peer = r.from;
+    ep.send(peer, Kind::Hello, 0, &hello).unwrap();
+    let (w, h) = (s.camera.width, s.camera.height);
+    let bytes: Vec<u8> = (0..w * h * 3).map(|i| (i % 253) as u8).collect();
+    let count = bytes.len().div_ceil(PART_BYTES);
+    let part = |k: usize| {
+        let mut p = Vec::with_capacity(MAX_PAYLOAD);
+        p.extend_from_slice(&(w as u16).to_le_bytes());
+        p.extend_from_slice(&(h as u16).to_le_bytes());
+        p.extend_from_slice(&(k as u32).to_le_bytes());
+        p.extend_from_slice(&(count as u32).to_le_bytes());
+        p.extend_from_slice(&bytes[k * PART_BYTES..((k + 1) * PART_BYTES).min(bytes.len())]);
+        p
+    };
+    let lost = 17;
+    for k in (0..count).filter(|k| *k != lost) {
+        ep.send_payload_bytes(peer, Kind::Image, 1, &part(k))
+            .unwrap();
+    }
+    // a part of another camera's size
+    let mut odd = part(3);
+    odd[0] ^= 1;
+    ep.send_payload_bytes(peer, Kind::Image, 1, &odd).unwrap();
+    let input = UpperInput {
+        seq: 1,
+        frame: true,
+        ..Default::default()
+    };
+    ep.send(peer, Kind::Input, 1, &input).unwrap();
+    let r = ep
+        .recv(Duration::from_secs(10), Some(peer))
+        .unwrap()
+        .unwrap();
+    assert_eq!((r.header.kind, r.header.seq), (Kind::Missing, 1));
+    let bits = ep.payload_bytes(&r).to_vec();
+    assert_eq!(bits.len(), count.div_ceil(8));
+    let asked: Vec<usize> = (0..count)
+        .filter(|k| bits[k / 8] & (1 << (k % 8)) != 0)
+        .collect();
+    assert_eq!(asked, vec![lost]);
+    ep.send_payload_bytes(peer, Kind::Image, 1, &part(lost))
+        .unwrap();
+    ep.send(peer, Kind::Input, 1, &input).unwrap();
+    let r = ep
+        .recv(Duration::from_secs(10), Some(peer))
+        .unwrap()
+        .unwrap();
+    assert_eq!((r.header.kind, r.header.seq), (Kind::Output, 1));
+    ep.send(peer, Kind::Bye, 0, &()).unwrap();
+    let report = upper.join().unwrap().unwrap();
+    assert_eq!((report.steps, report.frames, report.missing), (1, 1, 1));
+    assert_eq!(report.link.malformed, 1, "{report:?}");
 }
