@@ -52,7 +52,7 @@ pub fn blocks(s: &Scenario) -> Vec<Block> {
         },
         Block {
             name: "perception",
-            code: "skibot-perception::Perceiver (vision) or the world's geometric model",
+            code: "skibot-perception::Perceiver (vision; in the upper level's process when split) or the world's geometric model",
             rate_hz: nav,
             reads: "camera image rendered from the true pose (vision), LowerState, GPS speed",
             writes: "Perception",
@@ -61,7 +61,7 @@ pub fn blocks(s: &Scenario) -> Vec<Block> {
             name: "upper level",
             code: "skibot-sim::upper::UpperLevel (navigation, radius programme, remote, external)",
             rate_hz: nav,
-            reads: "UpperInput (LowerState, GPS speed, Perception)",
+            reads: "UpperInput (LowerState, GPS speed, Perception), the camera image (split, vision)",
             writes: "LowerCommand (to the link)",
         },
         Block {
