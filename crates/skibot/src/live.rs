@@ -1,35 +1,38 @@
 //! `skibot run --live`: the running simulation streamed to a page in the browser (the paper's
-//! virtual environment, fed live from the simulation): an HTTP server on loopback serves the
-//! page and three.js (vendored), and a WebSocket at `/live` sends the scene once (the slope, the
-//! fences) and then the robot's bodies about every 1/30 s of simulated time.
+//! virtual environment, fed live from the simulation): an HTTP server on loopback (hyper,
+//! through axum) serves the page and three.js (vendored), and a WebSocket at `/live` sends the
+//! scene once (the slope, the fences) and then the robot's bodies about every 1/30 s of
+//! simulated time.
 //!
 //! Messages (JSON text): `{"type":"scene","slope":[x,y,z,...],"fences":[[cx,cy,cz,sx,sy,sz,r,g,b],...]}`
 //! (world frame, z up), then `{"type":"frame","t":..,"pose":[x,y,z,phi],"v":..,"cop":..,
 //! "boxes":[[cy,cz,roll,sx,sy,sz,r,g,b],...]}` (the robot's bodies in its frame: x forward, y
 //! left, z up) and at the end `{"type":"end","outcome":".."}`. A viewer that cannot keep up
-//! misses frames; the run never waits for it.
+//! misses frames (the oldest of the [`QUEUE`] it has not read); the run never waits for it.
 
-use std::io::{Read, Write};
 use std::net::SocketAddr;
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
-use std::time::Duration;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
+use axum::extract::ws::{Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
 use serde_json::json;
-use tungstenite::protocol::Role;
-use tungstenite::{Message, WebSocket};
+use tokio::sync::{broadcast, watch};
 
 use crate::Invalid;
 
 const PAGE: &str = include_str!("../web/live.html");
-
-/// A byte stream of an upgraded HTTP connection.
-trait Stream: Read + Write + Send {}
-impl<T: Read + Write + Send> Stream for T {}
+/// Messages a viewer may fall behind by before it misses the oldest.
+pub(crate) const QUEUE: usize = 256;
+/// How long the server waits at the end for its viewers to take the last message.
+const LINGER: Duration = Duration::from_secs(2);
 
 /// The live view's server, on its own thread.
 pub(crate) struct Live {
-    tx: SyncSender<String>,
+    tx: broadcast::Sender<Utf8Bytes>,
+    stop: watch::Sender<bool>,
     connected: Receiver<()>,
     thread: Option<std::thread::JoinHandle<()>>,
     /// The page's address.
@@ -48,15 +51,36 @@ impl Live {
         every_s: f64,
         foxglove: Option<crate::foxglove_live::FoxgloveLive>,
     ) -> Result<std::result::Result<Self, Invalid>> {
-        let (server, addr) = match crate::view::loopback_server(port)? {
-            Ok(v) => v,
-            Err(e) => return Ok(Err(e)),
+        let listener = match std::net::TcpListener::bind(("127.0.0.1", port)) {
+            Ok(l) => l,
+            Err(e) => return Ok(Err(Invalid(format!("--port {port}: {e}")))),
         };
-        let (tx, rx) = sync_channel::<String>(256);
+        let addr = listener.local_addr().context("the server's address")?;
+        listener
+            .set_nonblocking(true)
+            .context("the server's socket")?;
+        let (tx, _) = broadcast::channel::<Utf8Bytes>(QUEUE);
+        let (stop, stopped) = watch::channel(false);
         let (ctx, connected) = sync_channel::<()>(1);
-        let thread = std::thread::spawn(move || serve(server, scene, rx, ctx));
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_io()
+            .enable_time()
+            .build()
+            .context("the live view's runtime")?;
+        let viewers = Viewers {
+            scene: Utf8Bytes::from(scene),
+            tx: tx.clone(),
+            connected: ctx,
+            active: Arc::new(AtomicUsize::new(0)),
+        };
+        let thread = std::thread::spawn(move || {
+            if let Err(e) = rt.block_on(serve(listener, viewers, stopped)) {
+                eprintln!("live view: {e:#}");
+            }
+        });
         Ok(Ok(Self {
             tx,
+            stop,
             connected,
             thread: Some(thread),
             addr,
@@ -71,7 +95,8 @@ impl Live {
         self.connected.recv_timeout(timeout).is_ok()
     }
 
-    /// Sends the tick's frame if it is due; never blocks (a full queue drops it).
+    /// Sends the tick's frame if it is due; never blocks (a viewer that is behind misses the
+    /// oldest).
     pub(crate) fn observe(
         &mut self,
         r: &skibot_sim::TickRecord,
@@ -98,19 +123,15 @@ impl Live {
             "type": "frame", "t": r.t, "pose": [c.x, c.y, ground, c.phi], "v": c.v,
             "cop": ratio, "boxes": boxes,
         });
-        self.send(msg.to_string());
-    }
-
-    fn send(&self, msg: String) {
-        match self.tx.try_send(msg) {
-            Ok(()) | Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {}
-        }
+        // no viewer: nothing to do
+        let _ = self.tx.send(Utf8Bytes::from(msg.to_string()));
     }
 
     /// Says the run is over and lets the viewers go.
     pub(crate) fn finish(self, outcome: &str) {
         let Self {
             tx,
+            stop,
             thread,
             foxglove,
             ..
@@ -118,13 +139,24 @@ impl Live {
         if let Some(f) = foxglove {
             f.finish();
         }
-        // the end is sent however full the queue is; then the closed channel ends the server
-        let _ = tx.send(json!({"type": "end", "outcome": outcome}).to_string());
-        drop(tx);
+        // the end goes to every viewer however far behind (it is the newest); then the server
+        // stops once they have it
+        let end = json!({"type": "end", "outcome": outcome}).to_string();
+        let _ = tx.send(Utf8Bytes::from(end));
+        let _ = stop.send(true);
         if let Some(t) = thread {
             let _ = t.join();
         }
     }
+}
+
+/// What each viewer's connection needs.
+#[derive(Clone)]
+struct Viewers {
+    scene: Utf8Bytes,
+    tx: broadcast::Sender<Utf8Bytes>,
+    connected: SyncSender<()>,
+    active: Arc<AtomicUsize>,
 }
 
 /// The robot's six bodies at the tick, in its frame (x forward, y left, z up), from the true
@@ -170,85 +202,73 @@ pub(crate) fn scene_message(scene: &skibot_mcap::Scene) -> String {
     json!({"type": "scene", "slope": slope, "fences": fences}).to_string()
 }
 
-fn serve(
-    server: tiny_http::Server,
-    scene: String,
-    rx: Receiver<String>,
-    connected: SyncSender<()>,
-) {
-    let mut viewers: Vec<WebSocket<Box<dyn Stream>>> = Vec::new();
-    let mut open = true;
-    while open || !viewers.is_empty() {
-        // 1. requests: the page, three.js, and WebSocket upgrades
-        while let Ok(Some(req)) = server.recv_timeout(Duration::from_millis(2)) {
-            if let Some(ws) = answer(req, &scene) {
-                viewers.push(ws);
-                let _ = connected.try_send(());
+/// Serves the page, three.js and the WebSocket until told to stop, then waits (at most
+/// [`LINGER`]) for the viewers to take the last message.
+async fn serve(
+    listener: std::net::TcpListener,
+    viewers: Viewers,
+    mut stopped: watch::Receiver<bool>,
+) -> Result<()> {
+    use axum::http::{header, StatusCode, Uri};
+    use axum::response::IntoResponse;
+    let active = viewers.active.clone();
+    let app = axum::Router::new()
+        .route(
+            "/live",
+            axum::routing::get(move |ws: WebSocketUpgrade| {
+                let v = viewers.clone();
+                v.active.fetch_add(1, Ordering::SeqCst);
+                async move { ws.on_upgrade(move |socket| viewer(socket, v)) }
+            }),
+        )
+        .fallback(|uri: Uri| async move {
+            let path = uri.path();
+            if path == "/" {
+                ([(header::CONTENT_TYPE, "text/html; charset=utf-8")], PAGE).into_response()
+            } else if let Some((_, b)) = crate::view::VENDOR.iter().find(|(p, _)| *p == path) {
+                ([(header::CONTENT_TYPE, "text/javascript")], *b).into_response()
+            } else {
+                (StatusCode::NOT_FOUND, "not found").into_response()
             }
-        }
-        // 2. what the run sent, to every viewer (a viewer that fails is let go)
-        let mut ended = false;
-        loop {
-            match rx.try_recv() {
-                Ok(msg) => {
-                    ended |= msg.contains("\"type\":\"end\"");
-                    viewers.retain_mut(|v| v.send(Message::text(msg.clone())).is_ok());
-                }
-                Err(std::sync::mpsc::TryRecvError::Empty) => break,
-                Err(std::sync::mpsc::TryRecvError::Disconnected) => {
-                    open = false;
-                    break;
-                }
-            }
-        }
-        if ended || !open {
-            for mut v in viewers.drain(..) {
-                let _ = v.close(None);
-                let _ = v.flush();
-            }
-            if !open {
-                return;
-            }
-        }
+        });
+    let listener = tokio::net::TcpListener::from_std(listener)?;
+    let mut until = stopped.clone();
+    axum::serve(listener, app)
+        .with_graceful_shutdown(async move {
+            let _ = until.wait_for(|s| *s).await;
+        })
+        .await
+        .context("serving the live view")?;
+    let _ = stopped.wait_for(|s| *s).await;
+    let deadline = Instant::now() + LINGER;
+    while active.load(Ordering::SeqCst) > 0 && Instant::now() < deadline {
+        tokio::time::sleep(Duration::from_millis(10)).await;
     }
+    Ok(())
 }
 
-/// Answers one request; a WebSocket upgrade at `/live` becomes a viewer (sent the scene).
-fn answer(req: tiny_http::Request, scene: &str) -> Option<WebSocket<Box<dyn Stream>>> {
-    let url = req.url().split('?').next().unwrap_or("").to_string();
-    let header = |k: &str, v: &str| tiny_http::Header::from_bytes(k.as_bytes(), v.as_bytes()).ok();
-    if url == "/live" {
-        let key = req
-            .headers()
-            .iter()
-            .find(|h| h.field.equiv("Sec-WebSocket-Key"))
-            .map(|h| h.value.as_str().to_string())?;
-        let accept = tungstenite::handshake::derive_accept_key(key.as_bytes());
-        let mut resp = tiny_http::Response::empty(101);
-        for (k, v) in [
-            ("Upgrade", "websocket"),
-            ("Connection", "Upgrade"),
-            ("Sec-WebSocket-Accept", accept.as_str()),
-        ] {
-            resp.add_header(header(k, v)?);
+/// One viewer: the scene, then every message of the run until the end (those it falls too far
+/// behind on are skipped).
+async fn viewer(mut socket: WebSocket, v: Viewers) {
+    let mut rx = v.tx.subscribe();
+    if socket.send(Message::Text(v.scene.clone())).await.is_ok() {
+        let _ = v.connected.try_send(());
+        loop {
+            match rx.recv().await {
+                Ok(m) => {
+                    let end = m.as_str().contains("\"type\":\"end\"");
+                    if socket.send(Message::Text(m)).await.is_err() {
+                        break;
+                    }
+                    if end {
+                        let _ = socket.send(Message::Close(None)).await;
+                        break;
+                    }
+                }
+                Err(broadcast::error::RecvError::Lagged(_)) => continue,
+                Err(broadcast::error::RecvError::Closed) => break,
+            }
         }
-        let stream: Box<dyn Stream> = Box::new(req.upgrade("websocket", resp));
-        let mut ws = WebSocket::from_raw_socket(stream, Role::Server, None);
-        ws.send(Message::text(scene.to_string())).ok()?;
-        return Some(ws);
     }
-    let (body, kind): (Vec<u8>, &str) = if url == "/" {
-        (PAGE.as_bytes().to_vec(), "text/html; charset=utf-8")
-    } else if let Some((_, b)) = crate::view::VENDOR.iter().find(|(p, _)| *p == url) {
-        (b.to_vec(), "text/javascript")
-    } else {
-        let _ = req.respond(tiny_http::Response::from_string("not found").with_status_code(404));
-        return None;
-    };
-    let mut resp = tiny_http::Response::from_data(body);
-    if let Some(h) = header("Content-Type", kind) {
-        resp.add_header(h);
-    }
-    let _ = req.respond(resp);
-    None
+    v.active.fetch_sub(1, Ordering::SeqCst);
 }

@@ -79,22 +79,6 @@ fn run_file(dir: &Path, name: &str) -> Option<(Vec<u8>, &'static str)> {
     std::fs::read(dir.join(name)).ok().map(|b| (b, kind))
 }
 
-/// An HTTP server on `127.0.0.1:port` (0: any free port) and its address; a port that cannot
-/// be bound is refused naming `--port`.
-pub(crate) fn loopback_server(
-    port: u16,
-) -> Result<std::result::Result<(tiny_http::Server, std::net::SocketAddr), Invalid>> {
-    let server = match tiny_http::Server::http(("127.0.0.1", port)) {
-        Ok(s) => s,
-        Err(e) => return Ok(Err(Invalid(format!("--port {port}: {e}")))),
-    };
-    let addr = server
-        .server_addr()
-        .to_ip()
-        .context("the server's address")?;
-    Ok(Ok((server, addr)))
-}
-
 /// The answer to a request for `path`: the page, a vendored script, a file of the run or a
 /// saved camera frame; `None` for anything else.
 fn answer(dir: &Path, path: &str) -> Option<(Vec<u8>, &'static str)> {
