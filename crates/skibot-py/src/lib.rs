@@ -23,13 +23,15 @@ use skibot_sim::{Outcome, Scenario, Simulation};
 
 mod slalom;
 
-/// The robot camera's view now as a (height, width, 3) uint8 array, when the scenario renders.
+/// The robot camera's view now as a (height, width, 3) uint8 array, when the scenario renders:
+/// the frame's own buffer, handed to numpy without a copy (the simulation renders the next
+/// frame into a new one).
 fn camera_array<'py>(py: Python<'py>, sim: &mut Simulation) -> PyResult<Option<Bound<'py, PyAny>>> {
-    let Some(img) = sim.render_camera() else {
+    let Some(img) = sim.take_camera() else {
         return Ok(None);
     };
     let (w, h) = (img.width, img.height);
-    let a = PyArray1::from_slice(py, img.bytes()).reshape([h, w, 3])?;
+    let a = PyArray1::from_vec(py, img.rgb.into_flattened()).reshape([h, w, 3])?;
     Ok(Some(a.into_any()))
 }
 

@@ -53,7 +53,7 @@ def test_a_builtin_sim_runs_as_run_does():
 def test_the_upper_level_stepped_from_python_drives_the_robot():
     sim = skibot.Sim()
     obs = sim.reset(seed=3)
-    assert set(obs) == {"t", "seq", "lower", "gps_speed", "perception"}
+    assert set(obs) == {"t", "seq", "lower", "gps_speed", "perception", "frame"}
     assert obs["t"] == 0.0 and obs["seq"] == 1
     steps, ys = 0, []
     while obs is not None and steps < 150:
@@ -66,6 +66,26 @@ def test_the_upper_level_stepped_from_python_drives_the_robot():
     assert ys[-1] > ys[0] + 1.0, "a left turn moves the robot to +y"
     lower = sim.step(0.0, 0.30)["lower"]
     assert 0.0 < lower["speed"] < 10.0 and -1.0 <= lower["stability_index"] <= 1.0
+
+
+def test_the_camera_frame_is_handed_over_without_a_copy():
+    sim = skibot.Sim(overrides={"perception.source": "vision"})
+    sim.reset(seed=2)
+    a = sim.camera()
+    assert a.shape == (200, 320, 3) and a.dtype == np.uint8
+    # the frame's own buffer, made in Rust, not a copy numpy made
+    assert not a.flags.owndata and type(a.base.base if a.base.base is not None else a.base).__name__ == "PySliceContainer"
+    kept = a.copy()
+    for _ in range(10):
+        sim.step(0.0, 0.30)
+    b = sim.camera()
+    # the next frame is another buffer: the first is left as it was
+    assert not np.shares_memory(a, b)
+    assert np.array_equal(a, kept) and not np.array_equal(a, b)
+    assert 60 < a.mean() < 250, "snow and sky are bright"
+    plain = skibot.Sim()
+    plain.reset(seed=2)
+    assert plain.camera() is None
 
 
 def test_a_straight_run_misses_the_gates_and_ends():

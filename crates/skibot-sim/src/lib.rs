@@ -443,6 +443,22 @@ impl Simulation {
         Some(&v.image)
     }
 
+    /// Renders the robot's view now (as [`Simulation::render_camera`]) and hands its buffer
+    /// over, leaving a fresh one in its place: for a caller that keeps the frame (as a numpy
+    /// array, say) without copying it.
+    pub fn take_camera(&mut self) -> Option<skibot_vision::Image> {
+        self.render_camera()?;
+        let annotate = self.scenario.render.annotate;
+        let v = self.vision.as_mut()?;
+        let img = if annotate {
+            &mut v.annotated
+        } else {
+            &mut v.image
+        };
+        let fresh = skibot_vision::Image::new(img.width, img.height);
+        Some(std::mem::replace(img, fresh))
+    }
+
     /// Renders the chase view (the paper's environment camera) now, and returns it.
     pub fn render_chase(&mut self) -> Option<&skibot_vision::Image> {
         let v = self.vision.as_mut()?;
