@@ -396,6 +396,22 @@ impl Endpoint {
         })
     }
 
+    /// A second endpoint on the same socket (the same address and key; counts of its own),
+    /// for another thread to send from.
+    pub fn try_clone(&self) -> Result<Self, LinkError> {
+        let socket = self.socket.try_clone().map_err(|source| LinkError::Io {
+            what: "cloning the socket".into(),
+            source,
+        })?;
+        Ok(Self {
+            socket,
+            key: self.key.clone(),
+            buf: Box::new([0; MAX_FRAME + 1]),
+            out: Box::new([0; MAX_FRAME]),
+            counts: LinkCounts::default(),
+        })
+    }
+
     /// The bound address.
     pub fn local_addr(&self) -> Result<SocketAddr, LinkError> {
         self.socket.local_addr().map_err(|source| LinkError::Io {

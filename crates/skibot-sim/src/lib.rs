@@ -275,7 +275,12 @@ impl Simulation {
 
     /// Replaces the upper level (by default the scenario's, in this process), e.g. with a
     /// [`split::RemoteUpper`] answering over the UDP link.
-    pub fn set_upper(&mut self, upper: Box<dyn UpperLevel>) {
+    pub fn set_upper(&mut self, mut upper: Box<dyn UpperLevel>) {
+        if upper.renders() {
+            if let Some(v) = &self.vision {
+                upper.attach_camera(v.worker(&self.scenario));
+            }
+        }
         self.upper = upper;
     }
 
@@ -311,10 +316,19 @@ impl Simulation {
         let (x, y) = (st.c.x - lat * st.c.phi.sin(), st.c.y + lat * st.c.phi.cos());
         let by_vision = self.scenario.perception.source == PerceptionSource::Vision;
         let blackout = faults::within(&self.scenario.faults.camera_blackout, t);
+        // an upper level that renders is given the camera's pose instead of its image
+        let renders = self.upper.renders();
         let image = match self.vision.as_mut() {
             Some(v) if by_vision => {
                 v.frame += 1;
-                v.render_camera(&self.scenario, &self.plant);
+                if renders {
+                    if !blackout {
+                        let pose = Vision::camera_pose(&self.scenario, &self.plant);
+                        self.upper.shoot(pose, self.scenario.seed ^ v.frame);
+                    }
+                } else {
+                    v.render_camera(&self.scenario, &self.plant);
+                }
                 Some(&v.image)
             }
             _ => None,
@@ -357,7 +371,11 @@ impl Simulation {
                 perception: self.perception,
                 frame,
             };
-            let image = self.vision.as_ref().map(|v| &v.image).filter(|_| frame);
+            let image = self
+                .vision
+                .as_ref()
+                .map(|v| &v.image)
+                .filter(|_| frame && !self.upper.renders());
             let answer = self.upper.step(&input, image);
             if self.scenario.upper == Upper::Navigation {
                 if let Some(a) = &answer {
@@ -428,7 +446,8 @@ impl Simulation {
     /// returns it.
     pub fn render_camera(&mut self) -> Option<&skibot_vision::Image> {
         let v = self.vision.as_mut()?;
-        if self.scenario.perception.source != PerceptionSource::Vision {
+        // made already for this step's perception, unless the upper level renders its own
+        if self.scenario.perception.source != PerceptionSource::Vision || self.upper.renders() {
             v.render_camera(&self.scenario, &self.plant);
         }
         if self.scenario.render.annotate {

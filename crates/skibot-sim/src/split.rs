@@ -40,10 +40,11 @@ use serde::{Deserialize, Serialize};
 use skibot_link::{Endpoint, Key, Kind, LinkCounts, LinkError, MAX_PAYLOAD};
 use skibot_nav::Landmark;
 use skibot_perception::{Perceiver, PerceptionInput};
-use skibot_vision::Image;
+use skibot_vision::{Image, Pose};
 
 use crate::scenario::{Scenario, Upper};
 use crate::upper::{LocalUpper, UpperInput, UpperLevel, UpperOutput};
+use crate::vision::CameraWorker;
 use crate::PerceptionSource;
 
 /// The protocol's version (in `Hello`).
@@ -251,6 +252,112 @@ pub struct RemoteUpper {
     sees: bool,
     /// The last `Missing` bit set.
     missing: Box<[u8; MAX_PAYLOAD]>,
+    /// Asynchronous with vision: the thread that sends each step's image and input.
+    sender: Option<Sender>,
+    /// The world's camera, until the sender's thread takes it.
+    camera: Option<CameraWorker>,
+    /// This step's camera pose and frame seed.
+    shot: Option<(Pose, u64)>,
+}
+
+/// A step's input for the [`Sender`], with its image (the buffer comes back to be used again)
+/// or the camera's pose to render it from.
+struct Outgoing {
+    input: UpperInput,
+    image: Option<Image>,
+    shot: Option<(Pose, u64)>,
+}
+
+/// Asynchronous: a thread that sends each step's image parts and input in order, so that the
+/// lower level's loop only copies the image (the 97 parts take a few milliseconds to send).
+/// Two image buffers go round between the loop and the thread: no allocation after the first
+/// steps, and a step whose image finds both in use sends its input without it.
+struct Sender {
+    tx: Option<std::sync::mpsc::SyncSender<Outgoing>>,
+    spare: std::sync::mpsc::Receiver<Image>,
+    made: usize,
+    thread: Option<std::thread::JoinHandle<LinkCounts>>,
+    counts: LinkCounts,
+}
+
+impl std::fmt::Debug for Sender {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sender").field("made", &self.made).finish()
+    }
+}
+
+impl Sender {
+    fn start(mut ep: Endpoint, peer: SocketAddr, mut camera: Option<CameraWorker>) -> Self {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Outgoing>(4);
+        let (back, spare) = std::sync::mpsc::sync_channel::<Image>(2);
+        let thread = std::thread::spawn(move || {
+            while let Ok(mut o) = rx.recv() {
+                if let Some(img) = o.image {
+                    let _ = send_image(&mut ep, peer, o.input.seq, &img, |_| true);
+                    let _ = back.try_send(img);
+                } else if let (Some((pose, seed)), Some(cam)) = (o.shot, camera.as_mut()) {
+                    let img = cam.render(pose, seed);
+                    let _ = send_image(&mut ep, peer, o.input.seq, img, |_| true);
+                } else {
+                    o.input.frame = false;
+                }
+                let _ = ep.send(peer, Kind::Input, o.input.seq, &o.input);
+            }
+            ep.counts
+        });
+        Self {
+            tx: Some(tx),
+            spare,
+            made: 0,
+            thread: Some(thread),
+            counts: LinkCounts::default(),
+        }
+    }
+
+    /// Queues the step's input with a copy of `image` or the camera's pose `shot`, never
+    /// waiting.
+    fn send(&mut self, input: &UpperInput, image: Option<&Image>, shot: Option<(Pose, u64)>) {
+        let mut input = *input;
+        if let Some(tx) = shot.filter(|_| input.frame).and(self.tx.as_ref()) {
+            let _ = tx.try_send(Outgoing {
+                input,
+                image: None,
+                shot,
+            });
+            return;
+        }
+        let copy = image.and_then(|img| {
+            let buf = self.spare.try_recv().ok().or_else(|| {
+                (self.made < 2).then(|| {
+                    self.made += 1;
+                    Image::new(img.width, img.height)
+                })
+            });
+            buf.map(|mut b| {
+                b.rgb.copy_from_slice(&img.rgb);
+                b
+            })
+        });
+        input.frame = copy.is_some();
+        if let Some(tx) = &self.tx {
+            let _ = tx.try_send(Outgoing {
+                input,
+                image: copy,
+                shot: None,
+            });
+        }
+    }
+
+    /// Sends what is queued and stops; its counts.
+    fn stop(&mut self) -> LinkCounts {
+        self.tx = None;
+        if let Some(t) = self.thread.take() {
+            if let Ok(c) = t.join() {
+                self.counts = c;
+            }
+        }
+        self.counts
+    }
 }
 
 impl RemoteUpper {
@@ -296,6 +403,9 @@ impl RemoteUpper {
                 applied: 0,
                 sees: upper_sees(scenario),
                 missing: Box::new([0; MAX_PAYLOAD]),
+                sender: None,
+                camera: None,
+                shot: None,
             });
         }
     }
@@ -355,7 +465,8 @@ impl RemoteUpper {
 
 impl RemoteUpper {
     /// Asynchronous: the newest answer that has come back since the last step (none if none
-    /// has), then this step's image and input, sent once.
+    /// has), then this step's image and input, sent once (with vision, from a thread of their
+    /// own: [`Sender`]).
     fn step_async(&mut self, input: &UpperInput, image: Option<&Image>) -> Option<UpperOutput> {
         let mut newest: Option<(u32, UpperOutput)> = None;
         while let Ok(Some(r)) = self.ep.try_recv(Some(self.peer)) {
@@ -376,10 +487,25 @@ impl RemoteUpper {
                 _ => {}
             }
         }
-        if let Some(img) = image {
-            let _ = send_image(&mut self.ep, self.peer, input.seq, img, |_| true);
+        if self.sees && self.sender.is_none() {
+            if let Ok(ep) = self.ep.try_clone() {
+                let camera = self.camera.take();
+                self.sender = Some(Sender::start(ep, self.peer, camera));
+            }
         }
-        let _ = self.ep.send(self.peer, Kind::Input, input.seq, input);
+        let shot = self.shot.take();
+        match self.sender.as_mut() {
+            Some(s) => s.send(input, image, shot),
+            None => {
+                // no thread: the image made here
+                let shot = shot.zip(self.camera.as_mut());
+                let image = image.or(shot.map(|((pose, seed), cam)| cam.render(pose, seed)));
+                if let Some(img) = image {
+                    let _ = send_image(&mut self.ep, self.peer, input.seq, img, |_| true);
+                }
+                let _ = self.ep.send(self.peer, Kind::Input, input.seq, input);
+            }
+        }
         let (seq, out) = newest?;
         self.applied = seq;
         self.heading = out.heading;
@@ -402,6 +528,18 @@ impl UpperLevel for RemoteUpper {
         self.sees
     }
 
+    fn renders(&self) -> bool {
+        self.sees && self.params.asynchronous
+    }
+
+    fn attach_camera(&mut self, camera: CameraWorker) {
+        self.camera = Some(camera);
+    }
+
+    fn shoot(&mut self, pose: Pose, seed: u64) {
+        self.shot = Some((pose, seed));
+    }
+
     fn heading(&self) -> f64 {
         self.heading
     }
@@ -411,6 +549,11 @@ impl UpperLevel for RemoteUpper {
     }
 
     fn finish(&mut self) {
+        if let Some(s) = self.sender.as_mut() {
+            let c = s.stop();
+            let e = &mut self.ep.counts;
+            e.sent += c.sent;
+        }
         let deadline = Instant::now() + Duration::from_secs(1);
         while Instant::now() < deadline {
             if self.ep.send(self.peer, Kind::Bye, 0, &()).is_err() {

@@ -58,6 +58,20 @@ pub trait UpperLevel: Send {
     fn sees(&self) -> bool {
         false
     }
+    /// It also renders the camera's image itself, from each step's camera pose ([`shoot`]),
+    /// with the world's camera it is given ([`attach_camera`]), so that the lower level's loop
+    /// does not wait for the rendering.
+    ///
+    /// [`shoot`]: UpperLevel::shoot
+    /// [`attach_camera`]: UpperLevel::attach_camera
+    fn renders(&self) -> bool {
+        false
+    }
+    /// The world's camera, for an upper level that [renders](UpperLevel::renders).
+    fn attach_camera(&mut self, _camera: crate::vision::CameraWorker) {}
+    /// The camera's true pose and frame seed of the step about to be asked, for an upper level
+    /// that [renders](UpperLevel::renders).
+    fn shoot(&mut self, _pose: skibot_vision::Pose, _seed: u64) {}
     /// The heading navigation estimates now, rad.
     fn heading(&self) -> f64;
     /// The gates estimated so far (paper fig. 19).

@@ -33,6 +33,28 @@ impl FrameKind {
     }
 }
 
+/// The world's side of the camera on a thread of its own (an upper level in another process
+/// that takes the camera's image as the robot's camera would give it, without the lower level's
+/// loop waiting for the rendering): renders a [`Pose`] as [`Vision::render_camera`] does.
+#[derive(Debug, Clone)]
+pub struct CameraWorker {
+    scene: Scene,
+    renderer: Renderer,
+    light: skibot_vision::Light,
+    camera: skibot_vision::CameraParams,
+    image: Image,
+}
+
+impl CameraWorker {
+    /// The camera's image from `pose`, with the sensor noise of frame seed `seed`.
+    pub fn render(&mut self, pose: Pose, seed: u64) -> &Image {
+        let cam = Camera::new(&self.camera, pose);
+        self.renderer
+            .render(&cam, &self.scene, &self.light, seed, &mut self.image);
+        &self.image
+    }
+}
+
 /// The world's side of the camera: the rendered scene and its buffers (allocated once).
 pub(crate) struct Vision {
     pub scene: Scene,
@@ -76,6 +98,17 @@ impl Vision {
             chase: Image::new(w, h),
             annotated: Image::new(w, h),
             quads: Vec::with_capacity(ROBOT_FACES),
+        }
+    }
+
+    /// The world's camera for another thread: a copy of the scene, its own renderer and image.
+    pub fn worker(&self, s: &Scenario) -> CameraWorker {
+        CameraWorker {
+            scene: self.scene.clone(),
+            renderer: self.renderer.clone(),
+            light: s.light.clone(),
+            camera: s.camera.clone(),
+            image: self.image.clone(),
         }
     }
 

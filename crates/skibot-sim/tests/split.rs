@@ -229,6 +229,51 @@ fn an_asynchronous_split_run_takes_each_answer_once_and_never_waits() {
     assert!(summary.watchdog_held_s < 0.2, "{}", summary.watchdog_held_s);
 }
 
+/// Asynchronous with vision: the camera's images are rendered and sent from a thread of the
+/// lower level's process, the detector runs in the upper level's, and the steps are answered
+/// with what the upper level saw (the gates ahead are seen).
+#[test]
+fn an_asynchronous_vision_run_renders_and_sends_off_the_loop() {
+    let mut s = Scenario::from_toml("[perception]\nsource = \"vision\"\n", "vision").unwrap();
+    s.sim.duration_s = 2.0;
+    let terrain = s.validate(Path::new("."), "split").expect("valid");
+    let ep = RemoteUpper::bind("127.0.0.1:0".parse().unwrap(), None).unwrap();
+    let addr = ep.local_addr().unwrap();
+    let upper_s = s.clone();
+    let upper = std::thread::spawn(move || serve(addr, None, &upper_s, SplitParams::default()));
+    let params = SplitParams {
+        asynchronous: true,
+        ..Default::default()
+    };
+    let remote = RemoteUpper::accept(ep, &s, params).expect("the upper says hello");
+    let mut sim = Simulation::new(&s, terrain);
+    sim.set_upper(Box::new(remote));
+    sim.set_realtime();
+    let mut seen = 0;
+    let summary = sim
+        .run_observed(
+            None::<&mut Vec<u8>>,
+            |_| {},
+            |_, _, _| Ok(()),
+            |r| seen += usize::from(r.perception.count > 0),
+        )
+        .expect("runs");
+    let report = upper.join().unwrap().expect("serves to the end");
+    let steps = (2.0 * s.rates.navigation_hz).round() as u64;
+    // (a loaded machine may drop a step's image when the thread is behind: a quarter allowed)
+    assert!(
+        report.frames >= steps * 3 / 4 && report.steps >= steps * 3 / 4,
+        "{report:?}"
+    );
+    let udp = summary.udp.expect("a split run reports its link");
+    assert_eq!((udp.timeouts, udp.malformed), (0, 0), "{udp:?}");
+    // about a hundred parts an image, all counted
+    assert!(udp.sent > 90 * report.frames, "{udp:?}");
+    // the gates were seen for most of the run (ticks whose perception has gates)
+    assert!(seen > 1000, "gates seen on {seen} ticks of 2000");
+    assert_ne!(summary.outcome, Outcome::Fell);
+}
+
 /// A lower level written here, to the documented layout: it sends an image's parts but one,
 /// and the upper level asks for that one (`Missing`) before it answers; a part that does not
 /// fit the camera is counted as malformed.
