@@ -336,6 +336,9 @@ pub struct LinkCounts {
     pub replayed: u64,
     /// Waits for an answer that timed out.
     pub timeouts: u64,
+    /// Steps an asynchronous sender was too far behind to send (their inputs never left).
+    #[serde(default)]
+    pub unsent: u64,
 }
 
 /// What one read of the socket gave.
@@ -445,12 +448,26 @@ impl Endpoint {
     }
 
     fn send_bytes(&mut self, to: SocketAddr, n: usize) -> Result<(), LinkError> {
-        self.socket
-            .send_to(&self.out[..n], to)
-            .map_err(|source| LinkError::Io {
-                what: format!("sending to {to}"),
-                source,
-            })?;
+        // another thread's endpoint on the same socket may have switched it to non-blocking
+        // for a moment (`try_recv`): a full send buffer then says so instead of waiting, and
+        // the send is tried again as a blocking one would have waited (for a second at most)
+        let deadline = Instant::now() + Duration::from_secs(1);
+        loop {
+            match self.socket.send_to(&self.out[..n], to) {
+                Ok(_) => break,
+                Err(e)
+                    if e.kind() == std::io::ErrorKind::WouldBlock && Instant::now() < deadline =>
+                {
+                    std::thread::sleep(Duration::from_micros(50));
+                }
+                Err(source) => {
+                    return Err(LinkError::Io {
+                        what: format!("sending to {to}"),
+                        source,
+                    })
+                }
+            }
+        }
         self.counts.sent += 1;
         Ok(())
     }

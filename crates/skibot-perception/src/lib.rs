@@ -51,8 +51,6 @@ pub struct VisionPerceiver {
     tracker: GateTracker,
     /// The last frame's observations: navigation gets them one frame late.
     pending: Perception,
-    /// The target's distance when it is lost, m.
-    lost_distance: f64,
 }
 
 impl VisionPerceiver {
@@ -71,7 +69,6 @@ impl VisionPerceiver {
             detections: Vec::with_capacity(256),
             tracker: GateTracker::new(tracker),
             pending: Perception::nothing(0.0, tracker.max_distance_m),
-            lost_distance: tracker.max_distance_m,
         }
     }
 
@@ -128,8 +125,10 @@ impl Perceiver for VisionPerceiver {
                 let p = self.report(i, img);
                 std::mem::replace(&mut self.pending, p)
             }
+            // nothing seen, as far as perception reaches (what the world reports in a camera
+            // blackout)
             None => {
-                self.pending = Perception::nothing(i.t, self.lost_distance);
+                self.pending = Perception::nothing(i.t, self.range_m);
                 self.pending
             }
         }

@@ -75,6 +75,11 @@ def test_the_camera_frame_is_handed_over_without_a_copy():
     assert a.shape == (200, 320, 3) and a.dtype == np.uint8
     # the frame's own buffer, made in Rust, not a copy numpy made
     assert not a.flags.owndata and type(a.base.base if a.base.base is not None else a.base).__name__ == "PySliceContainer"
+    # asked again in the same step: rendered again (from the pose now, a tick on) into the
+    # fresh buffer, not a black one
+    again = sim.camera()
+    assert not np.shares_memory(a, again)
+    assert np.abs(a.astype(float) - again).mean() < 3.0 and abs(a.mean() - again.mean()) < 2.0
     kept = a.copy()
     for _ in range(10):
         sim.step(0.0, 0.30)

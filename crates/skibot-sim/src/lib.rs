@@ -382,11 +382,9 @@ impl Simulation {
                     self.nav = a.nav;
                 }
                 // an upper level that sees reports what it perceived
-                if self.upper.sees() {
-                    self.perception = answer.map_or_else(
-                        || Perception::nothing(t, self.scenario.perception.range_m),
-                        |a| a.perception,
-                    );
+                // (no answer this step: what it last reported stands)
+                if let Some(a) = answer.filter(|_| self.upper.sees()) {
+                    self.perception = a.perception;
                 }
             }
             // the upper level's command goes down the link, unless the upper level is silent
@@ -446,8 +444,12 @@ impl Simulation {
     /// returns it.
     pub fn render_camera(&mut self) -> Option<&skibot_vision::Image> {
         let v = self.vision.as_mut()?;
-        // made already for this step's perception, unless the upper level renders its own
-        if self.scenario.perception.source != PerceptionSource::Vision || self.upper.renders() {
+        // made already for this step's perception, unless the upper level renders its own or
+        // the frame was handed over
+        if self.scenario.perception.source != PerceptionSource::Vision
+            || self.upper.renders()
+            || v.taken
+        {
             v.render_camera(&self.scenario, &self.plant);
         }
         if self.scenario.render.annotate {
@@ -475,7 +477,10 @@ impl Simulation {
             &mut v.image
         };
         let fresh = skibot_vision::Image::new(img.width, img.height);
-        Some(std::mem::replace(img, fresh))
+        let out = std::mem::replace(img, fresh);
+        // the camera's own buffer is the fresh one now: render into it when next asked
+        v.taken |= !annotate;
+        Some(out)
     }
 
     /// Renders the chase view (the paper's environment camera) now, and returns it.

@@ -47,8 +47,9 @@ use crate::upper::{LocalUpper, UpperInput, UpperLevel, UpperOutput};
 use crate::vision::CameraWorker;
 use crate::PerceptionSource;
 
-/// The protocol's version (in `Hello`).
-pub const PROTOCOL: u32 = 1;
+/// The protocol's version (in `Hello`; 2: the camera's image parts, `UpperInput::frame` and
+/// `UpperOutput::perception`).
+pub const PROTOCOL: u32 = 2;
 /// How often an unanswered frame is sent again.
 pub const RESEND: Duration = Duration::from_millis(50);
 /// Most gate estimates `Final` carries.
@@ -319,11 +320,12 @@ impl Sender {
     fn send(&mut self, input: &UpperInput, image: Option<&Image>, shot: Option<(Pose, u64)>) {
         let mut input = *input;
         if let Some(tx) = shot.filter(|_| input.frame).and(self.tx.as_ref()) {
-            let _ = tx.try_send(Outgoing {
+            let queued = tx.try_send(Outgoing {
                 input,
                 image: None,
                 shot,
             });
+            self.counts.unsent += u64::from(queued.is_err());
             return;
         }
         let copy = image.and_then(|img| {
@@ -340,20 +342,29 @@ impl Sender {
         });
         input.frame = copy.is_some();
         if let Some(tx) = &self.tx {
-            let _ = tx.try_send(Outgoing {
-                input,
-                image: copy,
-                shot: None,
-            });
+            if tx
+                .try_send(Outgoing {
+                    input,
+                    image: copy,
+                    shot: None,
+                })
+                .is_err()
+            {
+                self.counts.unsent += 1;
+            }
         }
     }
 
-    /// Sends what is queued and stops; its counts.
+    /// Sends what is queued and stops; its counts (with the steps it was too far behind to
+    /// take).
     fn stop(&mut self) -> LinkCounts {
         self.tx = None;
         if let Some(t) = self.thread.take() {
             if let Ok(c) = t.join() {
-                self.counts = c;
+                self.counts = LinkCounts {
+                    unsent: self.counts.unsent,
+                    ..c
+                };
             }
         }
         self.counts
@@ -500,10 +511,12 @@ impl RemoteUpper {
                 // no thread: the image made here
                 let shot = shot.zip(self.camera.as_mut());
                 let image = image.or(shot.map(|((pose, seed), cam)| cam.render(pose, seed)));
+                let mut input = *input;
+                input.frame = image.is_some();
                 if let Some(img) = image {
                     let _ = send_image(&mut self.ep, self.peer, input.seq, img, |_| true);
                 }
-                let _ = self.ep.send(self.peer, Kind::Input, input.seq, input);
+                let _ = self.ep.send(self.peer, Kind::Input, input.seq, &input);
             }
         }
         let (seq, out) = newest?;
@@ -553,6 +566,7 @@ impl UpperLevel for RemoteUpper {
             let c = s.stop();
             let e = &mut self.ep.counts;
             e.sent += c.sent;
+            e.unsent += c.unsent;
         }
         let deadline = Instant::now() + Duration::from_secs(1);
         while Instant::now() < deadline {

@@ -60,6 +60,9 @@ pub(crate) struct Vision {
     pub scene: Scene,
     pub renderer: Renderer,
     pub image: Image,
+    /// The image was handed over ([`crate::Simulation::take_camera`]): the buffer is a fresh
+    /// one, to be rendered again before it is shown.
+    pub taken: bool,
     pub frame: u64,
     pub chase: Image,
     /// A copy of the camera frame with the detections drawn.
@@ -94,6 +97,7 @@ impl Vision {
             scene,
             renderer,
             image,
+            taken: false,
             frame: 0,
             chase: Image::new(w, h),
             annotated: Image::new(w, h),
@@ -145,6 +149,7 @@ impl Vision {
 
     /// Renders the robot's view into `self.image` (frame number `self.frame`).
     pub fn render_camera(&mut self, s: &Scenario, plant: &Plant) {
+        self.taken = false;
         let cam = Camera::new(&s.camera, Self::camera_pose(s, plant));
         self.renderer.render(
             &cam,

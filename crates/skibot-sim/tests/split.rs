@@ -62,11 +62,12 @@ fn a_split_run_logs_what_the_in_process_run_logs() {
 
 /// With vision the detector runs in the upper level's process on the images sent over the
 /// link: the run logs what the in-process run logs (perception included), through a camera
-/// blackout too, where no image is sent.
+/// blackout too, where no image is sent (perception's range set apart from the size filter's
+/// largest distance, so that what each side reports for "nothing seen" is checked).
 #[test]
 fn vision_runs_in_the_upper_level_on_the_images_it_is_sent() {
     let s = Scenario::from_toml(
-        "[perception]\nsource = \"vision\"\n[sim]\nduration_s = 20.0\n\
+        "[perception]\nsource = \"vision\"\nrange_m = 17.0\n[sim]\nduration_s = 20.0\n\
          [faults]\ncamera_blackout = [[3.0, 4.0]]\n",
         "vision-split",
     )

@@ -217,7 +217,6 @@ async fn serve(
             "/live",
             axum::routing::get(move |ws: WebSocketUpgrade| {
                 let v = viewers.clone();
-                v.active.fetch_add(1, Ordering::SeqCst);
                 async move { ws.on_upgrade(move |socket| viewer(socket, v)) }
             }),
         )
@@ -233,13 +232,19 @@ async fn serve(
         });
     let listener = tokio::net::TcpListener::from_std(listener)?;
     let mut until = stopped.clone();
-    axum::serve(listener, app)
-        .with_graceful_shutdown(async move {
-            let _ = until.wait_for(|s| *s).await;
-        })
-        .await
-        .context("serving the live view")?;
-    let _ = stopped.wait_for(|s| *s).await;
+    let server = axum::serve(listener, app).with_graceful_shutdown(async move {
+        let _ = until.wait_for(|s| *s).await;
+    });
+    // once told to stop: the server's open requests and the viewers' last messages get
+    // `LINGER` between them, whatever a client does
+    let linger = async move {
+        let _ = stopped.wait_for(|s| *s).await;
+        tokio::time::sleep(LINGER).await;
+    };
+    tokio::select! {
+        r = server => r.context("serving the live view")?,
+        _ = linger => return Ok(()),
+    }
     let deadline = Instant::now() + LINGER;
     while active.load(Ordering::SeqCst) > 0 && Instant::now() < deadline {
         tokio::time::sleep(Duration::from_millis(10)).await;
@@ -250,6 +255,7 @@ async fn serve(
 /// One viewer: the scene, then every message of the run until the end (those it falls too far
 /// behind on are skipped).
 async fn viewer(mut socket: WebSocket, v: Viewers) {
+    v.active.fetch_add(1, Ordering::SeqCst);
     let mut rx = v.tx.subscribe();
     if socket.send(Message::Text(v.scene.clone())).await.is_ok() {
         let _ = v.connected.try_send(());
