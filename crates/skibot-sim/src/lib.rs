@@ -21,6 +21,7 @@ pub mod vision;
 
 use std::io::Write;
 
+use schedule::Stage;
 use skibot_control::{ControlDetail, LowLevelController};
 use skibot_model::RobotModel;
 pub use skibot_msgs::FenceColor;
@@ -67,6 +68,19 @@ pub struct TickRecord {
     pub perception: Perception,
     /// Navigation's internals at the last navigation step.
     pub nav: NavDetail,
+}
+
+/// The messages of the tick being run, as its stages pass them on: its record, and what the
+/// guard, the watchdog and perception flagged on the way.
+#[derive(Debug, Clone, Copy)]
+struct Tick {
+    rec: TickRecord,
+    /// The guard replaced a reading.
+    rejected: bool,
+    /// The watchdog holds the robot.
+    held: bool,
+    /// Perception has an image for an upper level that sees.
+    frame: bool,
 }
 
 /// The world's geometric model of what the camera would see (`[perception] source =
@@ -128,6 +142,8 @@ pub struct Simulation {
     command: LowerCommand,
     record: TickRecord,
     tracker: summary::Tracker,
+    /// The tick's stages in order with their rates, read from the schedule.
+    stages: Vec<(Stage, f64)>,
     /// The upper level: navigation or the radius programme, in this process or over the link.
     upper: Box<dyn UpperLevel>,
     perception: Perception,
@@ -215,6 +231,7 @@ impl Simulation {
             },
             record: TickRecord::default(),
             tracker,
+            stages: schedule::stages(s),
             upper,
             perception: Perception::nothing(0.0, s.perception.range_m),
             nav: NavDetail::default(),
@@ -351,83 +368,123 @@ impl Simulation {
         false
     }
 
-    /// Runs one control tick and returns its record.
+    /// Runs one control tick and returns its record: the schedule's stages in order
+    /// ([`schedule::stages`]), each when its rate is due, passing the tick's messages on in
+    /// one [`Tick`].
     pub fn step(&mut self) -> Result<&TickRecord, PlantError> {
-        let t = self.tick as f64 * self.dt;
-        let raw = self.plant.sense(&mut self.sensors, self.dt);
-        let raw = self.sensor_faults(t, raw);
-        // the lower level refuses readings outside their physical range
-        let (sensor, rejected) = self.guard.filter(&raw, &self.record.motor);
-        if self.upper_level_due() {
-            self.seq += 1;
-            let up = self.record.lower;
-            let frame =
-                self.scenario.upper == Upper::Navigation && self.perceive(t, &up, sensor.gps_speed);
-            let input = UpperInput {
-                t,
-                seq: self.seq,
-                lower: up,
-                gps_speed: sensor.gps_speed,
+        let control = self.scenario.rates.control_hz;
+        let mut k = Tick {
+            rec: TickRecord {
+                tick: self.tick + 1,
+                t: self.tick as f64 * self.dt,
+                command: self.command,
                 perception: self.perception,
-                frame,
-            };
-            let image = self
-                .vision
-                .as_ref()
-                .map(|v| &v.image)
-                .filter(|_| frame && !self.upper.renders());
-            let answer = self.upper.step(&input, image);
-            if self.scenario.upper == Upper::Navigation {
-                if let Some(a) = &answer {
-                    self.nav = a.nav;
-                }
-                // an upper level that sees reports what it perceived
-                // (no answer this step: what it last reported stands)
-                if let Some(a) = answer.filter(|_| self.upper.sees()) {
-                    self.perception = a.perception;
-                }
-            }
-            // the upper level's command goes down the link, unless the upper level is silent
-            if let Some(a) =
-                answer.filter(|_| !faults::within(&self.scenario.faults.upper_silent, t))
-            {
-                self.link
-                    .send(a.command, self.tick, self.dt, self.upper_period());
-            }
-        }
-        // the lower level follows the newest command it holds while it is fresh
-        let received = self.link.receive(self.tick);
-        let (command, held) = self.watchdog.filter(t, received.as_ref());
-        self.command = command;
-        self.held_ticks += u64::from(held);
-        let (motor, mut lower, detail) = self.controller.step(&sensor, &self.command);
-        // a lower level from outside (a learning agent) drives the motors instead
-        let motor = self.motor_override.unwrap_or(motor);
-        if held {
-            lower.mode |= skibot_msgs::mode::WATCHDOG;
-        }
-        if rejected {
-            lower.mode |= skibot_msgs::mode::SENSOR_REJECTED;
-        }
-        self.plant.state.push = faults::push(&self.scenario.faults.force_spike, t);
-        self.plant.step(self.dt, &motor)?;
-        self.tick += 1;
-        self.record = TickRecord {
-            tick: self.tick,
-            t,
-            sensor,
-            command: self.command,
-            motor,
-            lower,
-            detail,
-            plant: self.plant.state.c,
-            truth: self.plant.state.truth,
-            distance: self.plant.state.distance,
-            perception: self.perception,
-            nav: self.nav,
+                nav: self.nav,
+                ..Default::default()
+            },
+            rejected: false,
+            held: false,
+            frame: false,
         };
+        for i in 0..self.stages.len() {
+            let (stage, hz) = self.stages[i];
+            if schedule::due(hz, control, self.tick) {
+                self.run_stage(stage, &mut k)?;
+            }
+        }
+        self.tick += 1;
+        let st = &self.plant.state;
+        k.rec.plant = st.c;
+        k.rec.truth = st.truth;
+        k.rec.distance = st.distance;
+        k.rec.perception = self.perception;
+        k.rec.nav = self.nav;
+        self.record = k.rec;
         self.tracker.observe(&self.record, &self.scenario);
         Ok(&self.record)
+    }
+
+    /// One stage of the tick.
+    fn run_stage(&mut self, stage: Stage, k: &mut Tick) -> Result<(), PlantError> {
+        match stage {
+            Stage::Sensors => k.rec.sensor = self.plant.sense(&mut self.sensors, self.dt),
+            Stage::Guard => {
+                let raw = self.sensor_faults(k.rec.t, k.rec.sensor);
+                // the lower level refuses readings outside their physical range
+                (k.rec.sensor, k.rejected) = self.guard.filter(&raw, &self.record.motor);
+            }
+            Stage::Perception => self.perception_stage(k),
+            Stage::Upper => self.upper_stage(k),
+            Stage::Link => {
+                // the lower level follows the newest command it holds while it is fresh
+                let received = self.link.receive(self.tick);
+                let (command, held) = self.watchdog.filter(k.rec.t, received.as_ref());
+                self.command = command;
+                k.rec.command = command;
+                k.held = held;
+                self.held_ticks += u64::from(held);
+            }
+            Stage::Lower => {
+                let (motor, mut lower, detail) = self.controller.step(&k.rec.sensor, &self.command);
+                // a lower level from outside (a learning agent) drives the motors instead
+                k.rec.motor = self.motor_override.unwrap_or(motor);
+                if k.held {
+                    lower.mode |= skibot_msgs::mode::WATCHDOG;
+                }
+                if k.rejected {
+                    lower.mode |= skibot_msgs::mode::SENSOR_REJECTED;
+                }
+                (k.rec.lower, k.rec.detail) = (lower, detail);
+            }
+            Stage::Plant => {
+                self.plant.state.push = faults::push(&self.scenario.faults.force_spike, k.rec.t);
+                self.plant.step(self.dt, &k.rec.motor)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The perception stage: the upper step's perception (or, when the upper level sees, its
+    /// image), for navigation only.
+    fn perception_stage(&mut self, k: &mut Tick) {
+        let up = self.record.lower;
+        k.frame = self.scenario.upper == Upper::Navigation
+            && self.perceive(k.rec.t, &up, k.rec.sensor.gps_speed);
+    }
+
+    /// The upper level's stage: its step on the tick's input, its command down the link.
+    fn upper_stage(&mut self, k: &mut Tick) {
+        let t = k.rec.t;
+        self.seq += 1;
+        let input = UpperInput {
+            t,
+            seq: self.seq,
+            lower: self.record.lower,
+            gps_speed: k.rec.sensor.gps_speed,
+            perception: self.perception,
+            frame: k.frame,
+        };
+        let image = self
+            .vision
+            .as_ref()
+            .map(|v| &v.image)
+            .filter(|_| k.frame && !self.upper.renders());
+        let answer = self.upper.step(&input, image);
+        if self.scenario.upper == Upper::Navigation {
+            if let Some(a) = &answer {
+                self.nav = a.nav;
+            }
+            // an upper level that sees reports what it perceived
+            // (no answer this step: what it last reported stands)
+            if let Some(a) = answer.filter(|_| self.upper.sees()) {
+                self.perception = a.perception;
+            }
+        }
+        // the upper level's command goes down the link, unless the upper level is silent
+        if let Some(a) = answer.filter(|_| !faults::within(&self.scenario.faults.upper_silent, t)) {
+            self.link
+                .send(a.command, self.tick, self.dt, self.upper_period());
+        }
     }
 
     /// The robot camera's true pose now (the world's, not what the robot knows).

@@ -1406,12 +1406,14 @@ fn main() -> ExitCode {
             ScenarioCommand::Schedule { scenario, preset } => {
                 Ok(
                     prepared(scenario.as_deref(), preset.as_deref(), &[], None).map(|(s, ..)| {
-                        println!("| block | rate (Hz) | reads | writes | code |");
-                        println!("|---|---|---|---|---|");
+                        println!(
+                            "| block | rate (Hz) | stage of the tick | reads | writes | code |"
+                        );
+                        println!("|---|---|---|---|---|---|");
                         for b in skibot_sim::schedule::blocks(&s) {
                             println!(
-                                "| {} | {} | {} | {} | {} |",
-                                b.name, b.rate_hz, b.reads, b.writes, b.code
+                                "| {} | {} | {:?} | {} | {} | {} |",
+                                b.name, b.rate_hz, b.stage, b.reads, b.writes, b.code
                             );
                         }
                     }),
