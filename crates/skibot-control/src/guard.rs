@@ -251,6 +251,28 @@ impl SensorGuard {
     }
 }
 
+/// The watchdog as a block: the time and the command the link delivered (if any), to the
+/// command in force and whether it holds the robot.
+impl skibot_msgs::Block for Watchdog {
+    type Input<'a> = (f64, Option<&'a LowerCommand>);
+    type Output = (LowerCommand, bool);
+
+    fn step(&mut self, (t, received): Self::Input<'_>) -> Self::Output {
+        self.filter(t, received)
+    }
+}
+
+/// The sensor guard as a block: the raw frame and the last motor command, to the frame the
+/// controller reads and whether a reading was replaced.
+impl skibot_msgs::Block for SensorGuard {
+    type Input<'a> = (&'a SensorFrame, &'a MotorCommand);
+    type Output = (SensorFrame, bool);
+
+    fn step(&mut self, (raw, motor): Self::Input<'_>) -> Self::Output {
+        self.filter(raw, motor)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

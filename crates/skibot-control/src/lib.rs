@@ -994,6 +994,17 @@ impl LowLevelController {
     }
 }
 
+/// The lower level as a block: the sensor frame and the command in force, to the motor
+/// command, the report up and the controller's internals.
+impl skibot_msgs::Block for LowLevelController {
+    type Input<'a> = (&'a SensorFrame, &'a LowerCommand);
+    type Output = (MotorCommand, LowerState, ControlDetail);
+
+    fn step(&mut self, (sensor, command): Self::Input<'_>) -> Self::Output {
+        LowLevelController::step(self, sensor, command)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

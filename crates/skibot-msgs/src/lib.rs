@@ -8,6 +8,19 @@
 
 use serde::{Deserialize, Serialize};
 
+/// A block of the static schedule (skibot-sim's `schedule`): each of its steps reads its
+/// declared input and writes its declared output. The sensors, the lower level's guard,
+/// watchdog and controller, and the plant are blocks; the simulation's tick steps each through
+/// this interface, in the schedule's order.
+pub trait Block {
+    /// What it reads at a step.
+    type Input<'a>;
+    /// What it writes.
+    type Output;
+    /// One step.
+    fn step(&mut self, input: Self::Input<'_>) -> Self::Output;
+}
+
 /// What the robot's own sensors report in one tick. The controllers see nothing else.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct SensorFrame {

@@ -646,9 +646,16 @@ impl Plant {
 
     /// Samples the sensors (call once per control tick, before [`Plant::step`]).
     pub fn sense(&mut self, sensors: &mut Sensors, dt: f64) -> SensorFrame {
+        let m = self.measure(dt);
+        sensors.sample(&m, dt)
+    }
+
+    /// What the sensors measure this control tick (once per tick: it keeps the roll for the
+    /// next tick's rate).
+    pub fn measure(&mut self, dt: f64) -> Measurand {
         let m = self.measurand(dt);
         self.state.prev_roll = m.roll;
-        sensors.sample(&m, dt)
+        m
     }
 
     /// Advances the plant by one control tick `dt` under the motor command.
@@ -881,5 +888,15 @@ impl Plant {
         (0..2)
             .map(|k| cross(tr.contact_point(k), tr.contact_force(k)))
             .sum()
+    }
+}
+
+/// The plant as a block: the control tick and the motor command, through its sub-steps.
+impl skibot_msgs::Block for Plant {
+    type Input<'a> = (f64, &'a MotorCommand);
+    type Output = Result<(), PlantError>;
+
+    fn step(&mut self, (dt, cmd): Self::Input<'_>) -> Self::Output {
+        Plant::step(self, dt, cmd)
     }
 }

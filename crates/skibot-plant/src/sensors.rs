@@ -215,6 +215,17 @@ impl Sensors {
     }
 }
 
+/// The sensors as a block: what they measure this tick and the tick's length, to the frame
+/// they report.
+impl skibot_msgs::Block for Sensors {
+    type Input<'a> = (&'a Measurand, f64);
+    type Output = SensorFrame;
+
+    fn step(&mut self, (m, dt): Self::Input<'_>) -> Self::Output {
+        self.sample(m, dt)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

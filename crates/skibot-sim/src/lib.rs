@@ -24,6 +24,7 @@ use std::io::Write;
 use schedule::Stage;
 use skibot_control::{ControlDetail, LowLevelController};
 use skibot_model::RobotModel;
+use skibot_msgs::Block;
 pub use skibot_msgs::FenceColor;
 use skibot_msgs::Perception;
 use skibot_msgs::{LowerCommand, LowerState, MotorCommand, SensorFrame};
@@ -407,25 +408,30 @@ impl Simulation {
     /// One stage of the tick.
     fn run_stage(&mut self, stage: Stage, k: &mut Tick) -> Result<(), PlantError> {
         match stage {
-            Stage::Sensors => k.rec.sensor = self.plant.sense(&mut self.sensors, self.dt),
+            Stage::Sensors => {
+                let m = self.plant.measure(self.dt);
+                k.rec.sensor = Block::step(&mut self.sensors, (&m, self.dt));
+            }
             Stage::Guard => {
                 let raw = self.sensor_faults(k.rec.t, k.rec.sensor);
                 // the lower level refuses readings outside their physical range
-                (k.rec.sensor, k.rejected) = self.guard.filter(&raw, &self.record.motor);
+                (k.rec.sensor, k.rejected) =
+                    Block::step(&mut self.guard, (&raw, &self.record.motor));
             }
             Stage::Perception => self.perception_stage(k),
             Stage::Upper => self.upper_stage(k),
             Stage::Link => {
                 // the lower level follows the newest command it holds while it is fresh
                 let received = self.link.receive(self.tick);
-                let (command, held) = self.watchdog.filter(k.rec.t, received.as_ref());
+                let (command, held) = Block::step(&mut self.watchdog, (k.rec.t, received.as_ref()));
                 self.command = command;
                 k.rec.command = command;
                 k.held = held;
                 self.held_ticks += u64::from(held);
             }
             Stage::Lower => {
-                let (motor, mut lower, detail) = self.controller.step(&k.rec.sensor, &self.command);
+                let (motor, mut lower, detail) =
+                    Block::step(&mut self.controller, (&k.rec.sensor, &self.command));
                 // a lower level from outside (a learning agent) drives the motors instead
                 k.rec.motor = self.motor_override.unwrap_or(motor);
                 if k.held {
@@ -438,7 +444,7 @@ impl Simulation {
             }
             Stage::Plant => {
                 self.plant.state.push = faults::push(&self.scenario.faults.force_spike, k.rec.t);
-                self.plant.step(self.dt, &k.rec.motor)?;
+                Block::step(&mut self.plant, (self.dt, &k.rec.motor))?;
             }
         }
         Ok(())
