@@ -5,8 +5,7 @@
 // screenshot is kept and skibot must exit 0. Exit status 1 on any failure.
 //
 //     node tools/browser/live_test.mjs SKIBOT OUT_DIR SCREENSHOT.png
-import { spawn } from 'node:child_process';
-import puppeteer from 'puppeteer-core';
+import { open, serve } from './harness.mjs';
 
 const [skibot, outDir, shot] = process.argv.slice(2);
 if (!skibot || !outDir || !shot) {
@@ -15,36 +14,10 @@ if (!skibot || !outDir || !shot) {
 }
 const fail = (msg) => { console.error('live test: ' + msg); process.exitCode = 1; };
 const seconds = 5;
-const run = spawn(skibot, ['run', '--live', '--port', '0', '--realtime', '--no-figures',
-  '--set', `sim.duration_s=${seconds}`, '--out', outDir], { stdio: ['ignore', 'pipe', 'inherit'] });
-const exited = new Promise((resolve) => run.on('exit', (c) => resolve(c)));
-const url = await new Promise((resolve, reject) => {
-  let text = '';
-  const timer = setTimeout(() => reject(new Error('no address printed by skibot run --live')), 30000);
-  run.stdout.on('data', (d) => {
-    text += d;
-    const m = text.match(/http:\/\/127\.0\.0\.1:\d+\/?/);
-    if (m) {
-      clearTimeout(timer);
-      resolve(m[0]);
-    }
-  });
-  run.on('exit', (c) => reject(new Error('skibot run --live exited with ' + c)));
-});
-
-const browser = await puppeteer.launch({
-  executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
-  headless: true,
-  args: ['--no-sandbox', '--enable-unsafe-swiftshader', '--use-angle=swiftshader', '--window-size=1280,700'],
-});
+const { proc: run, url, exited } = await serve(skibot, ['run', '--live', '--port', '0', '--realtime',
+  '--no-figures', '--set', `sim.duration_s=${seconds}`, '--out', outDir]);
+const { browser, page, errors } = await open(1280, 700);
 try {
-  const page = await browser.newPage();
-  await page.setViewport({ width: 1280, height: 700 });
-  const errors = [];
-  page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
-  page.on('pageerror', (e) => errors.push(String(e)));
-  page.on('requestfailed', (r) => errors.push('request failed: ' + r.url()));
-  page.on('response', (r) => { if (r.status() >= 400) errors.push(`${r.status()} for ${r.url()}`); });
   await page.goto(url, { waitUntil: 'load', timeout: 30000 });
   // the frames come as the run makes them, at the wall clock
   const early = await page.waitForFunction(() => {

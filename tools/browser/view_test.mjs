@@ -4,8 +4,7 @@
 // screenshot is kept. Exit status 1 on any failure.
 //
 //     node tools/browser/view_test.mjs SKIBOT RUN_DIR SCREENSHOT.png
-import { spawn } from 'node:child_process';
-import puppeteer from 'puppeteer-core';
+import { open, serve } from './harness.mjs';
 
 const [skibot, runDir, shot] = process.argv.slice(2);
 if (!skibot || !runDir || !shot) {
@@ -16,38 +15,9 @@ const fail = (msg) => { console.error('view test: ' + msg); process.exitCode = 1
 const t0 = Date.now();
 const since = () => ((Date.now() - t0) / 1000).toFixed(1) + ' s';
 
-const server = spawn(skibot, ['view', runDir, '--port', '0'], { stdio: ['ignore', 'pipe', 'inherit'] });
-const url = await new Promise((resolve, reject) => {
-  let text = '';
-  const timer = setTimeout(() => reject(new Error('no address printed by skibot view')), 30000);
-  server.stdout.on('data', (d) => {
-    text += d;
-    const m = text.match(/http:\/\/127\.0\.0\.1:\d+\/?/);
-    if (m) {
-      clearTimeout(timer);
-      resolve(m[0]);
-    }
-  });
-  server.on('exit', (c) => reject(new Error('skibot view exited with ' + c)));
-});
-
-const browser = await puppeteer.launch({
-  executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
-  headless: true,
-  args: ['--no-sandbox', '--enable-unsafe-swiftshader', '--use-angle=swiftshader', '--window-size=1280,900'],
-});
+const { proc: server, url } = await serve(skibot, ['view', runDir, '--port', '0']);
+const { browser, page, errors, pending } = await open(1280, 900);
 try {
-  const page = await browser.newPage();
-  await page.setViewport({ width: 1280, height: 900 });
-  const errors = [];
-  page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
-  page.on('pageerror', (e) => errors.push(String(e)));
-  page.on('requestfailed', (r) => errors.push('request failed: ' + r.url()));
-  page.on('response', (r) => { if (r.status() >= 400) errors.push(`${r.status()} for ${r.url()}`); });
-  const pending = new Set();
-  page.on('request', (r) => pending.add(r.url()));
-  page.on('requestfinished', (r) => pending.delete(r.url()));
-  page.on('requestfailed', (r) => pending.delete(r.url()));
   await page.goto(url, { waitUntil: 'load', timeout: 30000 }).catch((e) => {
     throw new Error(`${e.message}; requests still open: ${[...pending].join(', ')}`);
   });

@@ -186,13 +186,14 @@ fn replayed_answers_are_dropped_and_counted() {
     assert!(log == log_of(&s, None).0);
 }
 
-/// Asynchronous under real time: the lower level never waits; each upper step takes the
-/// newest answer that has come back, so the commands come one step late (or later), none is
-/// applied twice, and the run goes on as a real robot's would.
-#[test]
-fn an_asynchronous_split_run_takes_each_answer_once_and_never_waits() {
-    let mut s = Scenario::default();
-    s.sim.duration_s = 2.0;
+/// A simulation of `s` held to the wall clock with an asynchronous upper level in a thread,
+/// over loopback, and that thread.
+fn asynchronous_split(
+    s: &Scenario,
+) -> (
+    Simulation,
+    std::thread::JoinHandle<Result<skibot_sim::split::ServeReport, skibot_sim::split::SplitError>>,
+) {
     let terrain = s.validate(Path::new("."), "split").expect("valid");
     let ep = RemoteUpper::bind("127.0.0.1:0".parse().unwrap(), None).unwrap();
     let addr = ep.local_addr().unwrap();
@@ -202,10 +203,21 @@ fn an_asynchronous_split_run_takes_each_answer_once_and_never_waits() {
         asynchronous: true,
         ..Default::default()
     };
-    let remote = RemoteUpper::accept(ep, &s, params).expect("the upper says hello");
-    let mut sim = Simulation::new(&s, terrain);
+    let remote = RemoteUpper::accept(ep, s, params).expect("the upper says hello");
+    let mut sim = Simulation::new(s, terrain);
     sim.set_upper(Box::new(remote));
     sim.set_realtime();
+    (sim, upper)
+}
+
+/// Asynchronous under real time: the lower level never waits; each upper step takes the
+/// newest answer that has come back, so the commands come one step late (or later), none is
+/// applied twice, and the run goes on as a real robot's would.
+#[test]
+fn an_asynchronous_split_run_takes_each_answer_once_and_never_waits() {
+    let mut s = Scenario::default();
+    s.sim.duration_s = 2.0;
+    let (mut sim, upper) = asynchronous_split(&s);
     let mut log = Vec::new();
     let summary = sim.run(Some(&mut log), |_| {}).expect("runs");
     let report = upper.join().unwrap().expect("serves to the end");
@@ -237,19 +249,7 @@ fn an_asynchronous_split_run_takes_each_answer_once_and_never_waits() {
 fn an_asynchronous_vision_run_renders_and_sends_off_the_loop() {
     let mut s = Scenario::from_toml("[perception]\nsource = \"vision\"\n", "vision").unwrap();
     s.sim.duration_s = 2.0;
-    let terrain = s.validate(Path::new("."), "split").expect("valid");
-    let ep = RemoteUpper::bind("127.0.0.1:0".parse().unwrap(), None).unwrap();
-    let addr = ep.local_addr().unwrap();
-    let upper_s = s.clone();
-    let upper = std::thread::spawn(move || serve(addr, None, &upper_s, SplitParams::default()));
-    let params = SplitParams {
-        asynchronous: true,
-        ..Default::default()
-    };
-    let remote = RemoteUpper::accept(ep, &s, params).expect("the upper says hello");
-    let mut sim = Simulation::new(&s, terrain);
-    sim.set_upper(Box::new(remote));
-    sim.set_realtime();
+    let (mut sim, upper) = asynchronous_split(&s);
     let mut seen = 0;
     let summary = sim
         .run_observed(

@@ -51,14 +51,10 @@ impl Live {
         every_s: f64,
         foxglove: Option<crate::foxglove_live::FoxgloveLive>,
     ) -> Result<std::result::Result<Self, Invalid>> {
-        let listener = match std::net::TcpListener::bind(("127.0.0.1", port)) {
-            Ok(l) => l,
-            Err(e) => return Ok(Err(Invalid(format!("--port {port}: {e}")))),
+        let (listener, addr) = match crate::view::loopback_listener(port)? {
+            Ok(v) => v,
+            Err(e) => return Ok(Err(e)),
         };
-        let addr = listener.local_addr().context("the server's address")?;
-        listener
-            .set_nonblocking(true)
-            .context("the server's socket")?;
         let (tx, _) = broadcast::channel::<Utf8Bytes>(QUEUE);
         let (stop, stopped) = watch::channel(false);
         let (ctx, connected) = sync_channel::<()>(1);

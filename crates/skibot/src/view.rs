@@ -10,7 +10,9 @@ use anyhow::{Context, Result};
 use crate::Invalid;
 
 const PAGE: &str = include_str!("../web/view.html");
-pub(crate) const VENDOR: [(&str, &[u8]); 4] = [
+/// The scripts both pages load: three.js (vendored) and the pages' own probe for the browser
+/// tests.
+pub(crate) const VENDOR: [(&str, &[u8]); 5] = [
     (
         "/vendor/three.module.min.js",
         include_bytes!("../web/vendor/three.module.min.js"),
@@ -27,6 +29,7 @@ pub(crate) const VENDOR: [(&str, &[u8]); 4] = [
         "/vendor/addons/controls/OrbitControls.js",
         include_bytes!("../web/vendor/addons/controls/OrbitControls.js"),
     ),
+    ("/skibot/probe.js", include_bytes!("../web/probe.js")),
 ];
 
 /// The page for the run in `dir`.
@@ -79,6 +82,22 @@ fn run_file(dir: &Path, name: &str) -> Option<(Vec<u8>, &'static str)> {
     std::fs::read(dir.join(name)).ok().map(|b| (b, kind))
 }
 
+/// A listening socket on `127.0.0.1:port` (0: any free port), non-blocking for tokio, and its
+/// address; a port that cannot be bound is refused naming `--port`.
+pub(crate) fn loopback_listener(
+    port: u16,
+) -> Result<std::result::Result<(std::net::TcpListener, std::net::SocketAddr), Invalid>> {
+    let listener = match std::net::TcpListener::bind(("127.0.0.1", port)) {
+        Ok(l) => l,
+        Err(e) => return Ok(Err(Invalid(format!("--port {port}: {e}")))),
+    };
+    let addr = listener.local_addr().context("the server's address")?;
+    listener
+        .set_nonblocking(true)
+        .context("the server's socket")?;
+    Ok(Ok((listener, addr)))
+}
+
 /// The answer to a request for `path`: the page, a vendored script, a file of the run or a
 /// saved camera frame; `None` for anything else.
 fn answer(dir: &Path, path: &str) -> Option<(Vec<u8>, &'static str)> {
@@ -114,14 +133,10 @@ pub(crate) fn serve(
             return Ok(Err(e));
         }
     }
-    let listener = match std::net::TcpListener::bind(("127.0.0.1", port)) {
-        Ok(l) => l,
-        Err(e) => return Ok(Err(Invalid(format!("--port {port}: {e}")))),
+    let (listener, addr) = match loopback_listener(port)? {
+        Ok(v) => v,
+        Err(e) => return Ok(Err(e)),
     };
-    let addr = listener.local_addr().context("the server's address")?;
-    listener
-        .set_nonblocking(true)
-        .context("the server's socket")?;
     println!("http://{addr}/");
     let stop = crate::interrupt_flag();
     let dir = dir.to_path_buf();
