@@ -41,6 +41,16 @@ pub trait Perceiver: Send {
     }
 }
 
+/// Perception as a block of the schedule: the step's input, to its report.
+impl skibot_msgs::Block for Box<dyn Perceiver> {
+    type Input<'a> = &'a PerceptionInput<'a>;
+    type Output = Perception;
+
+    fn step(&mut self, input: Self::Input<'_>) -> Self::Output {
+        self.perceive(input)
+    }
+}
+
 /// The vision pipeline on the robot's side (buffers allocated once).
 #[derive(Debug)]
 pub struct VisionPerceiver {

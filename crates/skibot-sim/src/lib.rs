@@ -355,14 +355,17 @@ impl Simulation {
         if self.upper.sees() {
             return image.is_some();
         }
-        self.perception = self.perceiver.perceive(&PerceptionInput {
-            t,
-            lower: up,
-            heading: self.upper.heading(),
-            gps_speed,
-            image,
-            world_pose: [x, y, st.c.phi],
-        });
+        self.perception = Block::step(
+            &mut self.perceiver,
+            &PerceptionInput {
+                t,
+                lower: up,
+                heading: self.upper.heading(),
+                gps_speed,
+                image,
+                world_pose: [x, y, st.c.phi],
+            },
+        );
         if blackout {
             self.perception = Perception::nothing(t, self.scenario.perception.range_m);
         }
@@ -475,7 +478,7 @@ impl Simulation {
             .as_ref()
             .map(|v| &v.image)
             .filter(|_| k.frame && !self.upper.renders());
-        let answer = self.upper.step(&input, image);
+        let answer = Block::step(&mut self.upper, (&input, image));
         if self.scenario.upper == Upper::Navigation {
             if let Some(a) = &answer {
                 self.nav = a.nav;

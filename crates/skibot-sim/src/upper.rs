@@ -84,6 +84,17 @@ pub trait UpperLevel: Send {
     }
 }
 
+/// The upper level as a block of the schedule: the step's input and, for an upper level that
+/// sees, the camera's image, to its answer (none when a remote one did not answer).
+impl skibot_msgs::Block for Box<dyn UpperLevel> {
+    type Input<'a> = (&'a UpperInput, Option<&'a Image>);
+    type Output = Option<UpperOutput>;
+
+    fn step(&mut self, (input, image): Self::Input<'_>) -> Self::Output {
+        UpperLevel::step(self.as_mut(), input, image)
+    }
+}
+
 /// The upper level in this process.
 #[derive(Debug, Clone)]
 pub struct LocalUpper {
