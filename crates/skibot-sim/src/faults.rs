@@ -233,6 +233,17 @@ impl Link {
     }
 }
 
+/// The link's delivery side as a block of the schedule: the tick, to the newest command the
+/// lower level holds (the upper level's stage puts commands in with [`Link::send`]).
+impl skibot_msgs::Block for Link {
+    type Input<'a> = u64;
+    type Output = Option<LowerCommand>;
+
+    fn step(&mut self, tick: Self::Input<'_>) -> Self::Output {
+        self.receive(tick)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

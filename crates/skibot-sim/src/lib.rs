@@ -425,7 +425,7 @@ impl Simulation {
             Stage::Upper => self.upper_stage(k),
             Stage::Link => {
                 // the lower level follows the newest command it holds while it is fresh
-                let received = self.link.receive(self.tick);
+                let received = Block::step(&mut self.link, self.tick);
                 let (command, held) = Block::step(&mut self.watchdog, (k.rec.t, received.as_ref()));
                 self.command = command;
                 k.rec.command = command;
