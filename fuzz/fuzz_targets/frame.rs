@@ -1,13 +1,23 @@
 //! Any bytes as a frame of the link between the levels: decoded (header, authentication,
-//! payload as the lower level's report and the upper level's answer) or refused, never a panic;
-//! a frame that decodes encodes back to the same bytes.
+//! payload as the lower level's report and the upper level's answer, or as a part of a camera
+//! image) or refused, never a panic; a frame that decodes encodes back to the same bytes.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 use skibot_link::{decode_header, decode_payload, encode, Key, HEADER_LEN, MAX_FRAME};
+use skibot_sim::split::ImageAssembly;
 use skibot_sim::upper::{UpperInput, UpperOutput};
 
 fuzz_target!(|data: &[u8]| {
+    // the payload as a camera image's part, alone and after a well-formed first part
+    let mut a = ImageAssembly::new(320, 200);
+    let mut bits = [0u8; skibot_link::MAX_PAYLOAD];
+    for seq in [1, 2] {
+        let _ = a.take(seq, data);
+        let n = a.missing(seq, &mut bits);
+        assert!(n <= bits.len());
+        let _ = a.complete(seq);
+    }
     let key = Key::new(b"the fuzzer's key, 16+ bytes").unwrap();
     for k in [None, Some(&key)] {
         let Ok(h) = decode_header(k, data) else {

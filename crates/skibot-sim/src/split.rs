@@ -97,17 +97,19 @@ fn marked(bits: &[u8], k: usize) -> bool {
 }
 
 /// The upper level's side of the camera: the image of the newest step put together from its
-/// parts (buffers allocated once, at the camera's size).
+/// `Image` parts (buffers allocated once, at the camera's size). Any bytes may be given as a
+/// part: what does not fit is refused, never a panic (the fuzz target `frame` checks).
 #[derive(Debug)]
-struct Assembly {
+pub struct ImageAssembly {
     image: Image,
     seq: u32,
     got: Vec<bool>,
     have: usize,
 }
 
-impl Assembly {
-    fn new(width: usize, height: usize) -> Self {
+impl ImageAssembly {
+    /// An empty assembly for images of `width` x `height` px.
+    pub fn new(width: usize, height: usize) -> Self {
         let image = Image::new(width, height);
         let parts = image.bytes().len().div_ceil(PART_BYTES);
         Self {
@@ -120,7 +122,7 @@ impl Assembly {
 
     /// Takes the part `p` of step `seq`; `false` when it is not a part of this camera's
     /// images (malformed). Parts of an older step than the newest are ignored.
-    fn take(&mut self, seq: u32, p: &[u8]) -> bool {
+    pub fn take(&mut self, seq: u32, p: &[u8]) -> bool {
         if p.len() < PART_HEAD {
             return false;
         }
@@ -154,12 +156,17 @@ impl Assembly {
     }
 
     /// Every part of step `seq` is here.
-    fn complete(&self, seq: u32) -> bool {
+    pub fn complete(&self, seq: u32) -> bool {
         self.seq == seq && self.have == self.got.len()
     }
 
+    /// The image put together so far.
+    pub fn image(&self) -> &Image {
+        &self.image
+    }
+
     /// The parts of step `seq` not here, one bit each, into `bits`; their bytes.
-    fn missing(&self, seq: u32, bits: &mut [u8; MAX_PAYLOAD]) -> usize {
+    pub fn missing(&self, seq: u32, bits: &mut [u8; MAX_PAYLOAD]) -> usize {
         let n = self.got.len().div_ceil(8).min(MAX_PAYLOAD);
         bits[..n].fill(0);
         for (k, got) in self.got.iter().enumerate().take(n * 8) {
@@ -651,7 +658,7 @@ pub fn serve(
     // the robot's vision, with the camera's image put together from its parts
     let cam = &scenario.camera;
     let mut vision = upper_sees(scenario).then(|| {
-        let assembly = Assembly::new(cam.width, cam.height);
+        let assembly = ImageAssembly::new(cam.width, cam.height);
         let perceiver = crate::vision::Vision::perceiver(scenario, &assembly.image);
         (assembly, perceiver)
     });
@@ -693,7 +700,7 @@ pub fn serve(
                                 lower: &input.lower,
                                 heading: upper.heading(),
                                 gps_speed: input.gps_speed,
-                                image: input.frame.then_some(&assembly.image),
+                                image: input.frame.then_some(assembly.image()),
                                 world_pose: [0.0; 3],
                             });
                         }
