@@ -57,6 +57,12 @@ impl DetectorParams {
         c.within("detector.red_max_orange", d.red_max_orange, -1.0, 1.0);
         c.within("detector.min_fill", d.min_fill, 0.0, 1.0);
         c.within("detector.min_contrast", d.min_contrast, 0.0, 2.0);
+        c.within(
+            "detector.contrast_noise_factor",
+            d.contrast_noise_factor,
+            0.0,
+            100.0,
+        );
         // at most a whole frame of the largest camera
         c.count("detector.min_pixels", d.min_pixels as u64, 1, 4096 * 4096);
         c.positive("detector.aspect[0]", d.aspect[0], 100.0);

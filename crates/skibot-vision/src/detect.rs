@@ -39,8 +39,12 @@ pub struct DetectorParams {
     /// Fence-shaped: the rows that carry the panel fill at least this share of its rectangle
     /// (0.75).
     pub min_fill: f64,
-    /// Smallest chromaticity contrast of a blob over the ring around it (0.05).
+    /// Smallest chromaticity contrast of a blob over the ring around it (0.035).
     pub min_contrast: f64,
+    /// The contrast asked of a blob is also at least this many times the spread (standard
+    /// deviation) of the ring's chromaticity (2; 0: not used): a faint panel in even fog
+    /// passes, a faint blob among shading and texture does not.
+    pub contrast_noise_factor: f64,
     /// Fence width and height, m (0.6, 0.4).
     pub fence: [f64; 2],
     /// Scale on the measured width (1.0).
@@ -54,12 +58,13 @@ impl Default for DetectorParams {
     fn default() -> Self {
         Self {
             white_quantile: 0.7,
-            levels: vec![0.06, 0.10, 0.16, 0.24, 0.34, 0.46, 0.60],
+            levels: vec![0.04, 0.06, 0.10, 0.16, 0.24, 0.34, 0.46, 0.60],
             red_max_orange: 0.10,
             min_pixels: 20,
             aspect: [0.9, 3.0],
             min_fill: 0.75,
-            min_contrast: 0.05,
+            min_contrast: 0.035,
+            contrast_noise_factor: 2.0,
             fence: [0.6, 0.4],
             width_correction: 1.0,
             yaw_deg: 10.0,
@@ -424,7 +429,7 @@ impl Detector {
         let nrows = ((blob.b[1].floor() - b0) as usize + 1).min(self.rows.len());
         self.rows[..nrows].iter_mut().for_each(|r| *r = 0);
         let (bb, c) = (blob.bbox, &self.chroma[cls]);
-        let (mut ring, mut ring_n) = (0f64, 0usize);
+        let (mut ring, mut ring2, mut ring_n) = (0f64, 0f64, 0usize);
         let m = 2;
         for y in bb.y0.saturating_sub(m)..(bb.y1 + m).min(h) {
             for x in bb.x0.saturating_sub(m)..(bb.x1 + m).min(w) {
@@ -435,7 +440,9 @@ impl Detector {
                         *row += 1;
                     }
                 } else {
-                    ring += c[i].max(-1.0) as f64;
+                    let v = c[i].max(-1.0) as f64;
+                    ring += v;
+                    ring2 += v * v;
                     ring_n += 1;
                 }
             }
@@ -467,7 +474,12 @@ impl Detector {
         } else {
             0.0
         };
-        if inside - around < p.min_contrast {
+        let spread = if ring_n > 1 {
+            (ring2 / ring_n as f64 - around * around).max(0.0).sqrt()
+        } else {
+            0.0
+        };
+        if inside - around < p.min_contrast.max(p.contrast_noise_factor * spread) {
             return;
         }
         let half = 0.5 * (inside + around);
