@@ -9,8 +9,14 @@ use skibot_sim::split::ImageAssembly;
 use skibot_sim::upper::{UpperInput, UpperOutput};
 
 fuzz_target!(|data: &[u8]| {
-    // the payload as a camera image's part, alone and after a well-formed first part
+    // the payload as a camera image's part: after a well-formed first part of step 1, for
+    // step 1 and for step 2 (which resets the assembly)
     let mut a = ImageAssembly::new(320, 200);
+    let mut first = vec![0u8; 12 + skibot_sim::split::PART_BYTES];
+    first[0..2].copy_from_slice(&320u16.to_le_bytes());
+    first[2..4].copy_from_slice(&200u16.to_le_bytes());
+    first[8..12].copy_from_slice(&97u32.to_le_bytes());
+    assert!(a.take(1, &first));
     let mut bits = [0u8; skibot_link::MAX_PAYLOAD];
     for seq in [1, 2] {
         let _ = a.take(seq, data);

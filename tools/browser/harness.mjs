@@ -35,8 +35,14 @@ export async function open(width, height) {
     args: ['--no-sandbox', '--enable-unsafe-swiftshader', '--use-angle=swiftshader',
       `--window-size=${width},${height}`],
   });
-  const page = await browser.newPage();
-  await page.setViewport({ width, height });
+  let page;
+  try {
+    page = await browser.newPage();
+    await page.setViewport({ width, height });
+  } catch (e) {
+    await browser.close();
+    throw e;
+  }
   const errors = [];
   page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
   page.on('pageerror', (e) => errors.push(String(e)));

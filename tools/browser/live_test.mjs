@@ -16,8 +16,11 @@ const fail = (msg) => { console.error('live test: ' + msg); process.exitCode = 1
 const seconds = 5;
 const { proc: run, url, exited } = await serve(skibot, ['run', '--live', '--port', '0', '--realtime',
   '--no-figures', '--set', `sim.duration_s=${seconds}`, '--out', outDir]);
-const { browser, page, errors } = await open(1280, 700);
+let browser;
 try {
+  const opened = await open(1280, 700);
+  browser = opened.browser;
+  const { page, errors } = opened;
   await page.goto(url, { waitUntil: 'load', timeout: 30000 });
   // the frames come as the run makes them, at the wall clock
   const early = await page.waitForFunction(() => {
@@ -42,7 +45,7 @@ try {
   console.log(`screenshot: ${shot}`);
   if (errors.length) fail('console errors: ' + errors.join(' | '));
 } finally {
-  await browser.close();
+  if (browser) await browser.close();
   const code = await Promise.race([exited, new Promise((r) => setTimeout(() => r('timeout'), 20000))]);
   if (code !== 0) {
     fail(`skibot run --live ended with ${code}`);

@@ -16,8 +16,11 @@ const t0 = Date.now();
 const since = () => ((Date.now() - t0) / 1000).toFixed(1) + ' s';
 
 const { proc: server, url } = await serve(skibot, ['view', runDir, '--port', '0']);
-const { browser, page, errors, pending } = await open(1280, 900);
+let browser;
 try {
+  const opened = await open(1280, 900);
+  browser = opened.browser;
+  const { page, errors, pending } = opened;
   await page.goto(url, { waitUntil: 'load', timeout: 30000 }).catch((e) => {
     throw new Error(`${e.message}; requests still open: ${[...pending].join(', ')}`);
   });
@@ -55,6 +58,6 @@ try {
   console.log(`screenshot: ${shot}`);
   if (errors.length) fail('console errors: ' + errors.join(' | '));
 } finally {
-  await browser.close();
+  if (browser) await browser.close();
   server.kill();
 }

@@ -10,8 +10,9 @@ use serde::{Deserialize, Serialize};
 
 /// A block of the static schedule (skibot-sim's `schedule`): each of its steps reads its
 /// declared input and writes its declared output. The sensors, the lower level's guard,
-/// watchdog and controller, and the plant are blocks; the simulation's tick steps each through
-/// this interface, in the schedule's order.
+/// perception, the upper level, the link's delivery, the watchdog, the lower level's controller
+/// and the plant are blocks; the simulation's tick steps each through this interface, in the
+/// schedule's order.
 pub trait Block {
     /// What it reads at a step.
     type Input<'a>;

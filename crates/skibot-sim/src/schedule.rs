@@ -29,6 +29,21 @@ pub enum Stage {
     Plant,
 }
 
+impl Stage {
+    /// Its name, as the scenario's schedule prints it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Sensors => "sensors",
+            Stage::Guard => "guard",
+            Stage::Perception => "perception",
+            Stage::Upper => "upper",
+            Stage::Link => "link",
+            Stage::Lower => "lower",
+            Stage::Plant => "plant",
+        }
+    }
+}
+
 /// One block of the schedule.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Block {
@@ -136,6 +151,11 @@ pub fn stages(s: &Scenario) -> Vec<(Stage, f64)> {
 /// Whether a block of rate `hz` runs at control tick `tick` (of rate `control_hz`): at tick
 /// 0 and then at each tick where `floor(tick hz / control_hz)` steps.
 pub fn due(hz: f64, control_hz: f64, tick: u64) -> bool {
+    // a block at the control rate (or faster, inside its tick) runs at every tick, whatever
+    // the rounding of a rate that is not a whole number
+    if hz >= control_hz {
+        return true;
+    }
     let k = tick as f64;
     tick == 0 || (k * hz / control_hz).floor() > ((k - 1.0) * hz / control_hz).floor()
 }
@@ -170,6 +190,11 @@ mod tests {
         assert_eq!(rate(Stage::Upper), Some(20.0));
         assert_eq!(rate(Stage::Perception), Some(20.0));
         assert_eq!(rate(Stage::Plant), Some(1000.0));
+        // a control rate that is not a whole number still runs every control-rate stage at
+        // every tick
+        for c in [999.9, 1000.0 / 3.0, 333.3333] {
+            assert!((0..20_000).all(|k| due(c, c, k)), "{c}");
+        }
         // every declared block belongs to a stage that runs, in the declared order
         let mut last = 0;
         for b in blocks(&s) {

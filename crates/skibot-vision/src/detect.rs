@@ -440,6 +440,10 @@ impl Detector {
                         *row += 1;
                     }
                 } else {
+                    // (an orange pixel is -1 toward red: among orange or other colours the
+                    // ring's spread is wide, and a blob there must stand out more; measured
+                    // better on the tuning set than the spread of the positive side alone,
+                    // docs/vision-set.md)
                     let v = c[i].max(-1.0) as f64;
                     ring += v;
                     ring2 += v * v;

@@ -14,7 +14,7 @@ use std::net::SocketAddr;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{Context, Result};
 use axum::extract::ws::{Message, Utf8Bytes, WebSocket, WebSocketUpgrade};
@@ -231,19 +231,21 @@ async fn serve(
     let server = axum::serve(listener, app).with_graceful_shutdown(async move {
         let _ = until.wait_for(|s| *s).await;
     });
-    // once told to stop: the server's open requests and the viewers' last messages get
-    // `LINGER` between them, whatever a client does
-    let linger = async move {
-        let _ = stopped.wait_for(|s| *s).await;
-        tokio::time::sleep(LINGER).await;
-    };
-    tokio::select! {
-        r = server => r.context("serving the live view")?,
-        _ = linger => return Ok(()),
-    }
-    let deadline = Instant::now() + LINGER;
-    while active.load(Ordering::SeqCst) > 0 && Instant::now() < deadline {
-        tokio::time::sleep(Duration::from_millis(10)).await;
+    let server = tokio::spawn(async move { server.await });
+    // once told to stop, the server's open requests and the viewers' last messages get
+    // `LINGER` between them, counted from the stop, whatever a client does
+    let _ = stopped.wait_for(|s| *s).await;
+    let deadline = tokio::time::Instant::now() + LINGER;
+    let served = tokio::time::timeout_at(deadline, async {
+        let r = server.await;
+        while active.load(Ordering::SeqCst) > 0 {
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+        r
+    })
+    .await;
+    if let Ok(Ok(Err(e))) = served {
+        return Err(e).context("serving the live view");
     }
     Ok(())
 }

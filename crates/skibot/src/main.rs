@@ -1412,8 +1412,13 @@ fn main() -> ExitCode {
                         println!("|---|---|---|---|---|---|");
                         for b in skibot_sim::schedule::blocks(&s) {
                             println!(
-                                "| {} | {} | {:?} | {} | {} | {} |",
-                                b.name, b.rate_hz, b.stage, b.reads, b.writes, b.code
+                                "| {} | {} | {} | {} | {} | {} |",
+                                b.name,
+                                b.rate_hz,
+                                b.stage.name(),
+                                b.reads,
+                                b.writes,
+                                b.code
                             );
                         }
                     }),
