@@ -54,3 +54,14 @@ export async function open(width, height) {
   page.on('requestfailed', (r) => pending.delete(r.url()));
   return { browser, page, errors, pending };
 }
+
+// The checks both tests end with: the two 3D views drew more than their clear colour (the
+// page's `probe.colours()`), the screenshot kept, no error gathered; `fail` says what is wrong.
+export async function finish(page, probe, errors, shot, fail) {
+  const drawn = await page.evaluate((name) => window[name].colours(), probe);
+  console.log(`colours in the chase and free views: ${drawn}`);
+  if (drawn.some((n) => n < 5)) fail(`a 3D view looks empty: ${drawn} colours`);
+  await page.screenshot({ path: shot });
+  console.log(`screenshot: ${shot}`);
+  if (errors.length) fail('console errors: ' + errors.join(' | '));
+}

@@ -5,7 +5,7 @@
 // screenshot is kept and skibot must exit 0. Exit status 1 on any failure.
 //
 //     node tools/browser/live_test.mjs SKIBOT OUT_DIR SCREENSHOT.png
-import { open, serve } from './harness.mjs';
+import { finish, open, serve } from './harness.mjs';
 
 const [skibot, outDir, shot] = process.argv.slice(2);
 if (!skibot || !outDir || !shot) {
@@ -38,12 +38,7 @@ try {
   if (!(got.frames >= 0.8 * 30 * seconds)) fail(`only ${got.frames} frames of about ${30 * seconds}`);
   if (!(moved > 5.0)) fail(`the robot moved ${moved} m in the run`);
   if (!(got.last[0] > seconds - 0.2)) fail(`the last frame is at ${got.last[0]} s of ${seconds}`);
-  const drawn = await page.evaluate(() => window.skibotLive.colours());
-  console.log(`colours in the chase and free views: ${drawn}`);
-  if (drawn.some((n) => n < 5)) fail(`a 3D view looks empty: ${drawn} colours`);
-  await page.screenshot({ path: shot });
-  console.log(`screenshot: ${shot}`);
-  if (errors.length) fail('console errors: ' + errors.join(' | '));
+  await finish(page, 'skibotLive', errors, shot, fail);
 } finally {
   if (browser) await browser.close();
   const code = await Promise.race([exited, new Promise((r) => setTimeout(() => r('timeout'), 20000))]);

@@ -4,7 +4,7 @@
 // screenshot is kept. Exit status 1 on any failure.
 //
 //     node tools/browser/view_test.mjs SKIBOT RUN_DIR SCREENSHOT.png
-import { open, serve } from './harness.mjs';
+import { finish, open, serve } from './harness.mjs';
 
 const [skibot, runDir, shot] = process.argv.slice(2);
 if (!skibot || !runDir || !shot) {
@@ -50,13 +50,7 @@ try {
     return [c.naturalWidth, c.naturalHeight];
   });
   console.log(`camera pane ${size[0]}x${size[1]}`);
-  // the two 3D views drew something other than their clear colour
-  const drawn = await page.evaluate(() => window.skibotView.colours());
-  console.log(`colours in the chase and free views: ${drawn}`);
-  if (drawn.some((n) => n < 5)) fail(`a 3D view looks empty: ${drawn} colours`);
-  await page.screenshot({ path: shot });
-  console.log(`screenshot: ${shot}`);
-  if (errors.length) fail('console errors: ' + errors.join(' | '));
+  await finish(page, 'skibotView', errors, shot, fail);
 } finally {
   if (browser) await browser.close();
   server.kill();
