@@ -382,8 +382,6 @@ impl Simulation {
                 tick: self.tick + 1,
                 t: self.tick as f64 * self.dt,
                 command: self.command,
-                perception: self.perception,
-                nav: self.nav,
                 ..Default::default()
             },
             rejected: false,

@@ -268,113 +268,78 @@ pub struct RemoteUpper {
     shot: Option<(Pose, u64)>,
 }
 
-/// A step's input for the [`Sender`], with its image (the buffer comes back to be used again)
-/// or the camera's pose to render it from.
+/// A step's input for the [`Sender`], with the camera's pose and frame seed to render its
+/// image from (none in a camera blackout).
 struct Outgoing {
     input: UpperInput,
-    image: Option<Image>,
     shot: Option<(Pose, u64)>,
 }
 
-/// Asynchronous: a thread that sends each step's image parts and input in order, so that the
-/// lower level's loop only copies the image (the 97 parts take a few milliseconds to send).
-/// Two image buffers go round between the loop and the thread: no allocation after the first
-/// steps, and a step whose image finds both in use sends its input without it.
+/// Asynchronous with vision: a thread with the world's camera that renders each step's image
+/// and sends its parts and then the input, in order, so that the lower level's loop only hands
+/// over the camera's pose (rendering and the 97 parts take a few milliseconds).
 struct Sender {
     tx: Option<std::sync::mpsc::SyncSender<Outgoing>>,
-    spare: std::sync::mpsc::Receiver<Image>,
-    made: usize,
     thread: Option<std::thread::JoinHandle<LinkCounts>>,
-    counts: LinkCounts,
+    /// Steps the thread was too far behind to take.
+    unsent: u64,
 }
 
 impl std::fmt::Debug for Sender {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Sender").field("made", &self.made).finish()
+        f.debug_struct("Sender")
+            .field("unsent", &self.unsent)
+            .finish()
     }
 }
 
 impl Sender {
-    fn start(mut ep: Endpoint, peer: SocketAddr, mut camera: Option<CameraWorker>) -> Self {
+    fn start(mut ep: Endpoint, peer: SocketAddr, mut camera: CameraWorker) -> Self {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Outgoing>(4);
-        let (back, spare) = std::sync::mpsc::sync_channel::<Image>(2);
         let thread = std::thread::spawn(move || {
-            while let Ok(mut o) = rx.recv() {
-                if let Some(img) = o.image {
-                    let _ = send_image(&mut ep, peer, o.input.seq, &img, |_| true);
-                    let _ = back.try_send(img);
-                } else if let (Some((pose, seed)), Some(cam)) = (o.shot, camera.as_mut()) {
-                    let img = cam.render(pose, seed);
-                    let _ = send_image(&mut ep, peer, o.input.seq, img, |_| true);
-                } else {
-                    o.input.frame = false;
+            while let Ok(Outgoing { mut input, shot }) = rx.recv() {
+                match shot {
+                    Some((pose, seed)) => {
+                        let img = camera.render(pose, seed);
+                        let _ = send_image(&mut ep, peer, input.seq, img, |_| true);
+                    }
+                    None => input.frame = false,
                 }
-                let _ = ep.send(peer, Kind::Input, o.input.seq, &o.input);
+                let _ = ep.send(peer, Kind::Input, input.seq, &input);
             }
             ep.counts
         });
         Self {
             tx: Some(tx),
-            spare,
-            made: 0,
             thread: Some(thread),
-            counts: LinkCounts::default(),
+            unsent: 0,
         }
     }
 
-    /// Queues the step's input with a copy of `image` or the camera's pose `shot`, never
-    /// waiting.
-    fn send(&mut self, input: &UpperInput, image: Option<&Image>, shot: Option<(Pose, u64)>) {
-        let mut input = *input;
-        if let Some(tx) = shot.filter(|_| input.frame).and(self.tx.as_ref()) {
+    /// Queues the step's input with the camera's pose `shot`, never waiting.
+    fn send(&mut self, input: &UpperInput, shot: Option<(Pose, u64)>) {
+        if let Some(tx) = &self.tx {
             let queued = tx.try_send(Outgoing {
-                input,
-                image: None,
+                input: *input,
                 shot,
             });
-            self.counts.unsent += u64::from(queued.is_err());
-            return;
-        }
-        let copy = image.and_then(|img| {
-            let buf = self.spare.try_recv().ok().or_else(|| {
-                (self.made < 2).then(|| {
-                    self.made += 1;
-                    Image::new(img.width, img.height)
-                })
-            });
-            buf.map(|mut b| {
-                b.rgb.copy_from_slice(&img.rgb);
-                b
-            })
-        });
-        input.frame = copy.is_some();
-        if let Some(tx) = &self.tx {
-            if tx
-                .try_send(Outgoing {
-                    input,
-                    image: copy,
-                    shot: None,
-                })
-                .is_err()
-            {
-                self.counts.unsent += 1;
-            }
+            self.unsent += u64::from(queued.is_err());
         }
     }
 
-    /// Sends what is queued and stops; its counts (with the steps it was too far behind to
-    /// take).
+    /// Sends what is queued and stops; its counts, with the steps it was too far behind to
+    /// take.
     fn stop(&mut self) -> LinkCounts {
         self.tx = None;
-        if let Some(t) = self.thread.take() {
-            if let Ok(c) = t.join() {
-                self.counts = LinkCounts {
-                    unsent: self.counts.unsent,
-                    ..c
-                };
-            }
+        let c = self
+            .thread
+            .take()
+            .and_then(|t| t.join().ok())
+            .unwrap_or_default();
+        LinkCounts {
+            unsent: self.unsent,
+            ..c
         }
-        self.counts
     }
 }
 
@@ -505,15 +470,15 @@ impl RemoteUpper {
                 _ => {}
             }
         }
-        if self.sees && self.sender.is_none() {
+        if self.sender.is_none() && self.camera.is_some() {
             if let Ok(ep) = self.ep.try_clone() {
                 let camera = self.camera.take();
-                self.sender = Some(Sender::start(ep, self.peer, camera));
+                self.sender = camera.map(|c| Sender::start(ep, self.peer, c));
             }
         }
         let shot = self.shot.take();
         match self.sender.as_mut() {
-            Some(s) => s.send(input, image, shot),
+            Some(s) => s.send(input, shot),
             None => {
                 // no thread: the image made here
                 let shot = shot.zip(self.camera.as_mut());
