@@ -317,9 +317,12 @@ impl Simulation {
         self.dt
     }
 
+    /// The upper level's stage runs at this tick (the schedule's rate for it).
     fn upper_level_due(&self) -> bool {
-        let r = &self.scenario.rates;
-        schedule::due(r.navigation_hz, r.control_hz, self.tick)
+        let control = self.scenario.rates.control_hz;
+        self.stages
+            .iter()
+            .any(|&(st, hz)| st == Stage::Upper && schedule::due(hz, control, self.tick))
     }
 
     /// Perception for the upper step at `t`: the camera and vision, or the geometric model of
