@@ -77,6 +77,7 @@ impl DetectorParams {
         c.positive("detector.fence[0]", d.fence[0], 10.0);
         c.positive("detector.fence[1]", d.fence[1], 10.0);
         c.within("detector.width_correction", d.width_correction, 0.1, 10.0);
+        c.within("detector.edge_mix_exponent", d.edge_mix_exponent, 0.0, 3.0);
         c.within("detector.yaw_deg", d.yaw_deg, 0.0, 89.0);
     }
 }

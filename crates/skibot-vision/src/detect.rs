@@ -19,6 +19,7 @@ use skibot_msgs::FenceColor;
 
 use crate::camera::Camera;
 use crate::render::Image;
+use crate::srgb::linear_table;
 
 /// Detector parameters (scenario section `[detector]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -49,6 +50,14 @@ pub struct DetectorParams {
     pub fence: [f64; 2],
     /// Scale on the measured width (1.0).
     pub width_correction: f64,
+    /// Where an edge is placed (0.3): at the share `1 / (1 + r^e)` of the chromaticity
+    /// contrast, `r` the background's brightness over the panel's. A pixel half covered by a
+    /// dark panel on bright snow shows less than half the panel's chromaticity, the snow's
+    /// light diluting its colour: `e = 1` where the colours mixed in linear light, `e = 0`
+    /// places the edges at half the contrast. 0.3 was measured on the tuning vision set (path
+    /// traced, JPEG: the colours mix at half resolution in gamma-encoded values;
+    /// docs/vision-set.md).
+    pub edge_mix_exponent: f64,
     /// How far a fence may turn from facing straight uphill, deg (10): weighs the distance
     /// from its width against the distance from its height, which the turn does not change.
     pub yaw_deg: f64,
@@ -67,6 +76,7 @@ impl Default for DetectorParams {
             contrast_noise_factor: 2.0,
             fence: [0.6, 0.4],
             width_correction: 1.0,
+            edge_mix_exponent: 0.3,
             yaw_deg: 10.0,
         }
     }
@@ -155,23 +165,8 @@ pub struct Detector {
     kept: Vec<Candidate>,
     /// Image width and height of the buffers, px.
     dims: (usize, usize),
-}
-
-/// sRGB to linear light, for each 8-bit value.
-fn linear_table() -> &'static [f32; 256] {
-    static T: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();
-    T.get_or_init(|| {
-        let mut t = [0f32; 256];
-        for (i, v) in t.iter_mut().enumerate() {
-            let c = i as f64 / 255.0;
-            *v = if c <= 0.04045 {
-                c / 12.92
-            } else {
-                ((c + 0.055) / 1.055).powf(2.4)
-            } as f32;
-        }
-        t
-    })
+    /// Each 8-bit value in white-balanced linear light, per channel (this frame's).
+    gain: Vec<[f32; 256]>,
 }
 
 impl Detector {
@@ -248,12 +243,13 @@ impl Detector {
         }
         let [blue, red] = &mut self.chroma;
         // one table per channel with the white balance in it, so each pixel is three look-ups
-        let mut t = [[0f32; 256]; 3];
-        for (k, tk) in t.iter_mut().enumerate() {
+        self.gain.resize(3, [0f32; 256]);
+        for (k, tk) in self.gain.iter_mut().enumerate() {
             for (v, x) in tk.iter_mut().enumerate() {
                 *x = lin[v] * g[k];
             }
         }
+        let t = &self.gain;
         for ((px, cb), cr) in img.rgb.iter().zip(blue.iter_mut()).zip(red.iter_mut()) {
             let r = t[0][px[0] as usize];
             let gg = t[1][px[1] as usize];
@@ -350,7 +346,7 @@ impl Detector {
                 }
             }
             for c in &self.kept {
-                out.push(self.measure(c, color, cam));
+                out.push(self.measure(img, c, color, cam));
             }
         }
         out.sort_by(|a, b| a.distance.total_cmp(&b.distance));
@@ -502,66 +498,150 @@ impl Detector {
         });
     }
 
-    /// The panel's size refined below the pixel and below the ladder's step: each pixel near
-    /// the blob counts by how far its chromaticity goes from the ring's to the blob's (a pixel
-    /// half covered by the panel counts a half), and the rectangle is scaled to that area.
-    fn refine(&self, c: &Candidate) -> [f64; 2] {
+    /// The panel's size and centre refined below the pixel and below the ladder's step: each
+    /// pixel's part covered by the panel, interpolated between pixel centres, crosses a half at
+    /// the panel's edges, found along three lines through its middle rows (the width) and
+    /// three through its middle columns (the height), in the image turned back by the roll.
+    /// The part covered is not the pixel's share `k` of the chromaticity contrast: a pixel
+    /// with a part `f` of a panel (brightness sum `S_p`) over a background (`S_0`) has
+    /// `k = f / (f + (1 - f) r)`, `r = S_0 / S_p`, where the colours mix in linear light, the
+    /// bright snow's light diluting the dark panel's colour (`edge_mix_exponent` `e` says how
+    /// much of that a camera's images show: `r^e` in place of `r`). Counted by `k`, the edges
+    /// of a path-traced dark panel sat about 0.4 px inside it on each side (the distance from
+    /// the height 4-5 % too far on both vision sets). Returns `[width, height]` and the centre
+    /// `[a, b]` in the turned image, px.
+    fn refine(&self, img: &Image, c: &Candidate) -> ([f64; 2], [f64; 2]) {
         let (w, h) = self.dims;
         let ch = &self.chroma[c.cls];
+        let t = &self.gain;
+        let sum = |i: usize| -> f64 {
+            let px = img.rgb[i];
+            (t[0][px[0] as usize] + t[1][px[1] as usize] + t[2][px[2] as usize]) as f64
+        };
         let bb = c.bbox;
-        let (x0, y0) = (bb.x0.saturating_sub(4), bb.y0.saturating_sub(4));
-        let (x1, y1) = ((bb.x1 + 4).min(w), (bb.y1 + 4).min(h));
+        let m = 4;
+        let (x0, y0) = (bb.x0.saturating_sub(m), bb.y0.saturating_sub(m));
+        let (x1, y1) = ((bb.x1 + m).min(w), (bb.y1 + m).min(h));
         // the background from a ring 2 to 4 px outside the blob's box, clear of its blurred
-        // edge; the panel's own level from the pixels above the half-way mark inside the box
-        let (mut ring, mut ring_n) = (0.0, 0usize);
+        // edge: chromaticity and brightness
+        let (mut ring, mut ring_s, mut ring_n) = (0.0, 0.0, 0usize);
         for y in y0..y1 {
             for x in x0..x1 {
                 let near = x + 2 >= bb.x0 && x < bb.x1 + 2 && y + 2 >= bb.y0 && y < bb.y1 + 2;
                 if !near {
-                    ring += ch[y * w + x].max(-1.0) as f64;
+                    let i = y * w + x;
+                    ring += ch[i].max(-1.0) as f64;
+                    ring_s += sum(i);
                     ring_n += 1;
                 }
             }
         }
-        let around = if ring_n > 0 {
-            ring / ring_n as f64
+        let (around, s0) = if ring_n > 0 {
+            (ring / ring_n as f64, ring_s / ring_n as f64)
         } else {
-            c.contrast[0]
+            (c.contrast[0], 0.0)
         };
+        // the panel's own level from the pixels above the half-way mark inside the box
         let half = 0.5 * (around + c.contrast[1]);
-        let (mut core, mut core_n) = (0.0, 0usize);
+        let (mut core, mut core_s, mut core_n) = (0.0, 0.0, 0usize);
         for y in bb.y0..bb.y1 {
             for x in bb.x0..bb.x1 {
-                let v = ch[y * w + x] as f64;
+                let i = y * w + x;
+                let v = ch[i] as f64;
                 if v > half {
                     core += v;
+                    core_s += sum(i);
                     core_n += 1;
                 }
             }
         }
-        let inside = if core_n > 0 {
-            core / core_n as f64
-        } else {
-            c.contrast[1]
-        };
+        let [w0, h0] = c.size;
+        let (ma, mb) = (0.5 * (c.a[0] + c.a[1]), c.b_max + 0.5 - 0.5 * h0);
+        if core_n == 0 || ring_n == 0 {
+            return ([w0, h0], [ma, mb]);
+        }
+        let inside = core / core_n as f64;
         let span = (inside - around).max(1e-6);
-        let mut area = 0.0;
-        for y in (y0 + 2).min(y1)..y1.saturating_sub(2).max(y0) {
-            for x in (x0 + 2).min(x1)..x1.saturating_sub(2).max(x0) {
-                let v = ch[y * w + x] as f64;
-                area += ((v - around) / span).clamp(0.0, 1.0);
+        let r = (s0 / (core_s / core_n as f64).max(1e-6)).clamp(0.1, 10.0);
+        // each pixel's part covered by the panel from its share `k` of the contrast:
+        // `k = f / (f + (1 - f) q)` where the colours mix as `q = r^e` says
+        let q = r.powf(self.p.edge_mix_exponent);
+        let cover = |x: usize, y: usize| {
+            let k = ((ch[y * w + x].max(-1.0) as f64 - around) / span).clamp(0.0, 1.0);
+            k * q / (1.0 - k + k * q)
+        };
+        let level = 0.5;
+        let (sr, cr, cx, cy) = (self.roll[0], self.roll[1], self.roll[2], self.roll[3]);
+        // the covered part at a point of the turned image, bilinear between pixel centres
+        let at = |a: f64, b: f64| -> f64 {
+            let (u, v) = (cr * a + sr * b + cx - 0.5, -sr * a + cr * b + cy - 0.5);
+            let (xf, yf) = (u.floor(), v.floor());
+            if xf < 0.0 || yf < 0.0 || xf + 1.0 >= w as f64 || yf + 1.0 >= h as f64 {
+                return 0.0;
+            }
+            let (x, y, fx, fy) = (xf as usize, yf as usize, u - xf, v - yf);
+            (cover(x, y) * (1.0 - fx) + cover(x + 1, y) * fx) * (1.0 - fy)
+                + (cover(x, y + 1) * (1.0 - fx) + cover(x + 1, y + 1) * fx) * fy
+        };
+        // where a line through the panel crosses the level, walking in from each end in
+        // quarter pixels: `(near end, far end)` along the line, `None` if it never does
+        let cross = |from: f64, to: f64, point: &dyn Fn(f64) -> f64| -> Option<(f64, f64)> {
+            let step = 0.25;
+            let n = ((to - from) / step).ceil() as usize;
+            let edge = |dir: f64, start: f64| -> Option<f64> {
+                let mut prev = point(start);
+                for k in 1..=n {
+                    let s = start + dir * step * k as f64;
+                    let v = point(s);
+                    if v >= level {
+                        let f = ((level - prev) / (v - prev).max(1e-9)).clamp(0.0, 1.0);
+                        return Some(s - dir * step * (1.0 - f));
+                    }
+                    prev = v;
+                }
+                None
+            };
+            Some((edge(1.0, from)?, edge(-1.0, to)?))
+        };
+        // the width along three lines through the panel's middle rows, the height along three
+        // through its middle columns, each from 3 px outside the first guess's edges
+        let (mut wsum, mut wpos, mut wn) = (0.0, 0.0, 0usize);
+        for f in [-0.25, 0.0, 0.25] {
+            let b = mb + f * h0;
+            let reach = 0.5 * w0 + 3.0;
+            if let Some((l, rr)) = cross(ma - reach, ma + reach, &|a| at(a, b)) {
+                if rr > l {
+                    wsum += rr - l;
+                    wpos += 0.5 * (l + rr);
+                    wn += 1;
+                }
             }
         }
-        let scale = (area / c.pixels as f64).sqrt().clamp(0.5, 2.0);
-        [c.size[0] * scale, c.size[1] * scale]
+        let (mut hsum, mut hpos, mut hn) = (0.0, 0.0, 0usize);
+        for f in [-0.25, 0.0, 0.25] {
+            let a = ma + f * w0;
+            let reach = 0.5 * h0 + 3.0;
+            if let Some((t, bot)) = cross(mb - reach, mb + reach, &|b| at(a, b)) {
+                if bot > t {
+                    hsum += bot - t;
+                    hpos += 0.5 * (t + bot);
+                    hn += 1;
+                }
+            }
+        }
+        if wn == 0 || hn == 0 {
+            return ([w0, h0], [ma, mb]);
+        }
+        let width = (wsum / wn as f64).clamp(0.5 * w0, 2.0 * w0);
+        let height = (hsum / hn as f64).clamp(0.5 * h0, 2.0 * h0);
+        ([width, height], [wpos / wn as f64, hpos / hn as f64])
     }
 
     /// Stage 6: bearing and distance of a kept candidate.
-    fn measure(&self, c: &Candidate, color: FenceColor, cam: &Camera) -> Detection {
+    fn measure(&self, img: &Image, c: &Candidate, color: FenceColor, cam: &Camera) -> Detection {
         let (sr, cr) = cam.pose.roll.sin_cos();
         let [cx, cy] = cam.centre;
-        let [width, height] = self.refine(c);
-        let (ma, mb) = (0.5 * (c.a[0] + c.a[1]), c.b_max + 0.5 - 0.5 * height);
+        let ([width, height], [ma, mb]) = self.refine(img, c);
         // back to image coordinates
         let (u, v) = (cr * ma + sr * mb + cx, -sr * ma + cr * mb + cy);
         let ray = cam.ray(u, v);
@@ -662,5 +742,63 @@ fn wrap(a: f64) -> f64 {
         x + t
     } else {
         x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::{CameraParams, Pose};
+    use crate::srgb;
+
+    /// A navy panel `[x0, x1] x [y0, y1]` (px, continuous) on white snow, each pixel the part
+    /// of it the panel covers mixed in linear light.
+    fn panel_on_snow(x0: f64, x1: f64, y0: f64, y1: f64) -> Image {
+        let (w, h) = (320, 200);
+        let mut img = Image::new(w, h);
+        let lin = srgb::linear_table();
+        let (snow, panel) = ([235u8, 238, 245], [20u8, 40, 150]);
+        for y in 0..h {
+            for x in 0..w {
+                let fx = ((x as f64 + 1.0).min(x1) - (x as f64).max(x0)).clamp(0.0, 1.0);
+                let fy = ((y as f64 + 1.0).min(y1) - (y as f64).max(y0)).clamp(0.0, 1.0);
+                let f = (fx * fy) as f32;
+                img.rgb[y * w + x] = std::array::from_fn(|k| {
+                    srgb::encode(f * lin[panel[k] as usize] + (1.0 - f) * lin[snow[k] as usize])
+                });
+            }
+        }
+        img
+    }
+
+    fn measured(img: &Image, exponent: f64) -> [f64; 2] {
+        let cam = Camera::new(&CameraParams::default(), Pose::default());
+        let mut det = Detector::new(&DetectorParams {
+            edge_mix_exponent: exponent,
+            ..Default::default()
+        });
+        let mut out = Vec::new();
+        det.detect(img, &cam, &mut out);
+        assert_eq!(out.len(), 1, "{out:?}");
+        let c = out[0].corners;
+        [c[1][0] - c[0][0], c[3][1] - c[0][1]]
+    }
+
+    #[test]
+    fn edges_mixed_in_linear_light_are_found_where_the_panel_ends() {
+        // 18.4 x 12.3 px, its edges at every phase of the pixel grid
+        for (x0, y0) in [(150.0, 90.0), (150.3, 90.6), (149.7, 90.25)] {
+            let (pw, ph) = (18.4, 12.3);
+            let img = panel_on_snow(x0, x0 + pw, y0, y0 + ph);
+            // at the level a half-covered pixel shows in linear light (e = 1)
+            let [w, h] = measured(&img, 1.0);
+            assert!(
+                (w - pw).abs() < 0.2 && (h - ph).abs() < 0.2,
+                "{w} x {h} at {x0}, {y0}"
+            );
+            // at half the contrast (e = 0) the dark panel's edges come out inside it
+            let [w0, h0] = measured(&img, 0.0);
+            assert!(w0 < pw - 0.25 && h0 < ph - 0.2, "{w0} x {h0}");
+        }
     }
 }

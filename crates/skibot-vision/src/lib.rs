@@ -7,6 +7,7 @@ pub mod detect;
 pub mod eval;
 pub mod io;
 pub mod render;
+mod srgb;
 pub mod track;
 
 pub use camera::{Camera, CameraParams, Pose};

@@ -7,6 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::camera::Camera;
+use crate::srgb;
 
 /// Lighting and image conditions (scenario section `[light]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -1194,7 +1195,13 @@ fn row_span(pts: &[[f64; 2]; 4], yc: f64) -> Option<(f64, f64)> {
     lo.is_finite().then_some((lo, hi))
 }
 
-/// Fills a planar convex quad (world corners) with a flat colour, depth-tested.
+/// Sub-rows a pixel row is sampled at for the coverage of a quad's edges.
+const AA_ROWS: usize = 4;
+
+/// Fills a planar convex quad (world corners) with a flat colour, depth-tested, its edges
+/// anti-aliased as a camera's optics and sensor would: each pixel takes the part of it the quad
+/// covers (exact across the row, at four sub-rows down it), mixed in linear light with what is
+/// drawn behind it; the depth is the quad's where it covers at least half the pixel.
 fn fill_quad(cam: &Camera, q: &[[f64; 3]; 4], col: [f64; 3], img: &mut Image, depth: &mut [f32]) {
     let Some((pts, z)) = project_quad(cam, q) else {
         return;
@@ -1211,20 +1218,53 @@ fn fill_quad(cam: &Camera, q: &[[f64; 3]; 4], col: [f64; 3], img: &mut Image, de
         col[1].clamp(0.0, 255.0) as u8,
         col[2].clamp(0.0, 255.0) as u8,
     ];
+    let lin = srgb::linear_table();
+    let lin_rgb = rgb.map(|c| lin[c as usize]);
+    let zf = z as f32;
     for v in rows {
-        let Some((lo, hi)) = row_span(&pts, v as f64 + 0.5) else {
-            continue;
-        };
-        let u0 = (lo - 0.5).ceil().max(0.0) as usize;
-        let u1 = (hi - 0.5).floor().min(w - 1.0);
-        if u1 < 0.0 {
+        // the spans of the sub-rows, and the columns every one of them covers whole
+        let mut spans = [(0.0f64, 0.0f64); AA_ROWS];
+        let (mut lo_all, mut hi_all) = (f64::INFINITY, f64::NEG_INFINITY);
+        let (mut lo_in, mut hi_in) = (f64::NEG_INFINITY, f64::INFINITY);
+        for (k, sp) in spans.iter_mut().enumerate() {
+            let yc = v as f64 + (k as f64 + 0.5) / AA_ROWS as f64;
+            *sp = row_span(&pts, yc).unwrap_or((f64::INFINITY, f64::NEG_INFINITY));
+            lo_all = lo_all.min(sp.0);
+            hi_all = hi_all.max(sp.1);
+            lo_in = lo_in.max(sp.0);
+            hi_in = hi_in.min(sp.1);
+        }
+        if lo_all >= hi_all || hi_all <= 0.0 || lo_all >= w {
             continue;
         }
-        for u in u0..=(u1 as usize) {
+        let u0 = lo_all.floor().max(0.0) as usize;
+        let u1 = (hi_all.ceil() - 1.0).min(w - 1.0).max(0.0) as usize;
+        for u in u0..=u1 {
+            let (x0, x1) = (u as f64, u as f64 + 1.0);
             let i = v * cam.width + u;
-            if (z as f32) < depth[i] {
-                depth[i] = z as f32;
+            if zf >= depth[i] {
+                continue;
+            }
+            if x0 >= lo_in && x1 <= hi_in {
+                depth[i] = zf;
                 img.rgb[i] = rgb;
+                continue;
+            }
+            let cover = spans
+                .iter()
+                .map(|&(lo, hi)| (hi.min(x1) - lo.max(x0)).clamp(0.0, 1.0))
+                .sum::<f64>() as f32
+                / AA_ROWS as f32;
+            if cover <= 0.0 {
+                continue;
+            }
+            let px = &mut img.rgb[i];
+            for j in 0..3 {
+                let under = lin[px[j] as usize];
+                px[j] = srgb::encode(cover * lin_rgb[j] + (1.0 - cover) * under);
+            }
+            if cover >= 0.5 {
+                depth[i] = zf;
             }
         }
     }
