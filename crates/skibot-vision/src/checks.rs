@@ -78,6 +78,22 @@ impl DetectorParams {
         c.positive("detector.fence[1]", d.fence[1], 10.0);
         c.within("detector.width_correction", d.width_correction, 0.1, 10.0);
         c.within("detector.edge_mix_exponent", d.edge_mix_exponent, 0.0, 3.0);
+        c.positive("detector.pole_above_m", d.pole_above_m, 10.0);
+        c.positive("detector.refined_aspect[0]", d.refined_aspect[0], 100.0);
+        c.positive("detector.refined_aspect[1]", d.refined_aspect[1], 100.0);
+        if d.refined_aspect[0] > d.refined_aspect[1] {
+            c.fail(
+                "detector.refined_aspect",
+                format!("{:?}", d.refined_aspect),
+                "must be [min, max]",
+            );
+        }
+        c.within("detector.pole_min_contrast", d.pole_min_contrast, 0.0, 1.0);
+        c.positive(
+            "detector.pole_contrast_distance_m",
+            d.pole_contrast_distance_m,
+            100.0,
+        );
         c.within("detector.yaw_deg", d.yaw_deg, 0.0, 89.0);
     }
 }

@@ -58,6 +58,21 @@ pub struct DetectorParams {
     /// traced, JPEG: the colours mix at half resolution in gamma-encoded values;
     /// docs/vision-set.md).
     pub edge_mix_exponent: f64,
+    /// How far a fence's poles stand above its panel, m (0.7): the detector looks for them
+    /// there.
+    pub pole_above_m: f64,
+    /// A fence must show a pole above one corner of its panel (0.02; 0: not asked): a thin
+    /// upright line darker or brighter than the background on both sides of it, by at least
+    /// this share of the background's brightness at `pole_contrast_distance_m` and nearer, and
+    /// by this times that distance over the fence's beyond it (a pole narrower than a pixel
+    /// shows the less the farther it is). A box or a jacket of a fence's colour has none.
+    pub pole_min_contrast: f64,
+    /// See `pole_min_contrast`, m (10).
+    pub pole_contrast_distance_m: f64,
+    /// The panel measured below the pixel: its width over height against the fence's seen
+    /// from its azimuth (`fence[0] / fence[1]` times the cosine of the azimuth) within this
+    /// range (0.5, 2.0): a post or a box seen end on is not a fence.
+    pub refined_aspect: [f64; 2],
     /// How far a fence may turn from facing straight uphill, deg (10): weighs the distance
     /// from its width against the distance from its height, which the turn does not change.
     pub yaw_deg: f64,
@@ -77,6 +92,10 @@ impl Default for DetectorParams {
             fence: [0.6, 0.4],
             width_correction: 1.0,
             edge_mix_exponent: 0.3,
+            pole_above_m: 0.7,
+            pole_min_contrast: 0.02,
+            pole_contrast_distance_m: 10.0,
+            refined_aspect: [0.5, 2.0],
             yaw_deg: 10.0,
         }
     }
@@ -346,7 +365,7 @@ impl Detector {
                 }
             }
             for c in &self.kept {
-                out.push(self.measure(img, c, color, cam));
+                out.extend(self.measure(img, c, color, cam));
             }
         }
         out.sort_by(|a, b| a.distance.total_cmp(&b.distance));
@@ -510,7 +529,7 @@ impl Detector {
     /// of a path-traced dark panel sat about 0.4 px inside it on each side (the distance from
     /// the height 4-5 % too far on both vision sets). Returns `[width, height]` and the centre
     /// `[a, b]` in the turned image, px.
-    fn refine(&self, img: &Image, c: &Candidate) -> ([f64; 2], [f64; 2]) {
+    fn refine(&self, img: &Image, c: &Candidate) -> ([f64; 2], [f64; 2], f64) {
         let (w, h) = self.dims;
         let ch = &self.chroma[c.cls];
         let t = &self.gain;
@@ -558,7 +577,7 @@ impl Detector {
         let [w0, h0] = c.size;
         let (ma, mb) = (0.5 * (c.a[0] + c.a[1]), c.b_max + 0.5 - 0.5 * h0);
         if core_n == 0 || ring_n == 0 {
-            return ([w0, h0], [ma, mb]);
+            return ([w0, h0], [ma, mb], f64::INFINITY);
         }
         let inside = core / core_n as f64;
         let span = (inside - around).max(1e-6);
@@ -630,18 +649,90 @@ impl Detector {
             }
         }
         if wn == 0 || hn == 0 {
-            return ([w0, h0], [ma, mb]);
+            return ([w0, h0], [ma, mb], f64::INFINITY);
         }
         let width = (wsum / wn as f64).clamp(0.5 * w0, 2.0 * w0);
         let height = (hsum / hn as f64).clamp(0.5 * h0, 2.0 * h0);
-        ([width, height], [wpos / wn as f64, hpos / hn as f64])
+        let (ca, cb) = (wpos / wn as f64, hpos / hn as f64);
+        let pole = self.pole(img, [ca, cb], [width, height]);
+        ([width, height], [ca, cb], pole)
+    }
+
+    /// The clearer of the two poles above the panel's top corners (centre `[a, b]` and size
+    /// in the turned image, px): along each, the mean over its length of how much a point
+    /// differs from the points 2.5 px either side of it when it differs from both the same
+    /// way, less their own difference (a thin line, not an edge), over the background's
+    /// brightness; the best of a few places from half a pixel inside the corner to 2 px out.
+    fn pole(&self, img: &Image, centre: [f64; 2], size: [f64; 2]) -> f64 {
+        let (w, h) = self.dims;
+        let t = &self.gain;
+        let [sr, cr, cx, cy] = self.roll;
+        // white-balanced linear light at a point of the turned image, bilinear
+        let rgb = |a: f64, b: f64| -> Option<[f64; 3]> {
+            let (u, v) = (cr * a + sr * b + cx - 0.5, -sr * a + cr * b + cy - 0.5);
+            let (xf, yf) = (u.floor(), v.floor());
+            if xf < 0.0 || yf < 0.0 || xf + 1.0 >= w as f64 || yf + 1.0 >= h as f64 {
+                return None;
+            }
+            let (x, y, fx, fy) = (xf as usize, yf as usize, u - xf, v - yf);
+            let px = |x: usize, y: usize, k: usize| t[k][img.rgb[y * w + x][k] as usize] as f64;
+            Some(std::array::from_fn(|k| {
+                (px(x, y, k) * (1.0 - fx) + px(x + 1, y, k) * fx) * (1.0 - fy)
+                    + (px(x, y + 1, k) * (1.0 - fx) + px(x + 1, y + 1, k) * fx) * fy
+            }))
+        };
+        let dist = |p: [f64; 3], q: [f64; 3]| {
+            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+        };
+        let [width, height] = size;
+        let top = centre[1] - 0.5 * height;
+        let length = 0.8 * self.p.pole_above_m / self.p.fence[1] * height;
+        let steps = ((length - 1.5) / 0.5).floor().max(1.0) as usize;
+        let mut best = 0f64;
+        for side in [-1.0, 1.0] {
+            for k in 0..=10 {
+                let a = centre[0] + side * (0.5 * width - 0.5 + 0.25 * k as f64);
+                let (mut sum, mut n) = (0.0, 0usize);
+                for j in 0..=steps {
+                    let b = top - 1.5 - 0.5 * j as f64;
+                    let (Some(v), Some(q1), Some(q2)) =
+                        (rgb(a, b), rgb(a - 2.5, b), rgb(a + 2.5, b))
+                    else {
+                        continue;
+                    };
+                    let (d1, d2) = (
+                        [v[0] - q1[0], v[1] - q1[1], v[2] - q1[2]],
+                        [v[0] - q2[0], v[1] - q2[1], v[2] - q2[2]],
+                    );
+                    let same = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2] > 0.0;
+                    let line = if same {
+                        (dist(v, q1).min(dist(v, q2)) - dist(q1, q2)).max(0.0)
+                    } else {
+                        0.0
+                    };
+                    let bg = (q1[0] + q1[1] + q1[2] + q2[0] + q2[1] + q2[2]) / 6.0;
+                    sum += line / bg.max(1e-3);
+                    n += 1;
+                }
+                if n >= 2 {
+                    best = best.max(sum / n as f64);
+                }
+            }
+        }
+        best
     }
 
     /// Stage 6: bearing and distance of a kept candidate.
-    fn measure(&self, img: &Image, c: &Candidate, color: FenceColor, cam: &Camera) -> Detection {
+    fn measure(
+        &self,
+        img: &Image,
+        c: &Candidate,
+        color: FenceColor,
+        cam: &Camera,
+    ) -> Option<Detection> {
         let (sr, cr) = cam.pose.roll.sin_cos();
         let [cx, cy] = cam.centre;
-        let ([width, height], [ma, mb]) = self.refine(img, c);
+        let ([width, height], [ma, mb], pole) = self.refine(img, c);
         // back to image coordinates
         let (u, v) = (cr * ma + sr * mb + cx, -sr * ma + cr * mb + cy);
         let ray = cam.ray(u, v);
@@ -673,12 +764,23 @@ impl Detector {
         let ew = (0.5 / width).powi(2) + (self.p.yaw_deg.to_radians() * az.tan().abs()).powi(2);
         let eh = (0.5 / height).powi(2);
         let distance = (by_width / ew + by_height / eh) / (1.0 / ew + 1.0 / eh);
+        // a fence has the fence's proportions, seen from where it stands
+        let expected = self.p.fence[0] / self.p.fence[1] * az.cos().abs().max(0.2);
+        let ratio = width / height.max(1e-9) / expected;
+        if !(self.p.refined_aspect[0]..=self.p.refined_aspect[1]).contains(&ratio) {
+            return None;
+        }
+        // and poles
+        let d0 = self.p.pole_contrast_distance_m;
+        if pole < self.p.pole_min_contrast * (d0 / distance.max(1e-3)).min(1.0) {
+            return None;
+        }
         let corner = |da: f64, db: f64| {
             let (a, b) = (ma + da, mb + db);
             [cr * a + sr * b + cx, -sr * a + cr * b + cy]
         };
         let (hw, hh) = (0.5 * width, 0.5 * height);
-        Detection {
+        Some(Detection {
             color,
             pixels: c.pixels,
             centre: [u, v],
@@ -691,7 +793,7 @@ impl Detector {
             angle: -cam.pose.roll,
             bearing,
             distance,
-        }
+        })
     }
 }
 
@@ -771,10 +873,45 @@ mod tests {
         img
     }
 
+    /// Darkens the columns `[x0, x1]` (px, continuous) from row `y1` up to `y0` to grey, by
+    /// the part of each pixel they cover, in linear light.
+    fn pole(img: &mut Image, x0: f64, x1: f64, y0: usize, y1: usize) {
+        let lin = srgb::linear_table();
+        let grey = lin[90];
+        for y in y0..y1 {
+            for x in (x0.floor() as usize)..=(x1.floor() as usize) {
+                let f = ((x as f64 + 1.0).min(x1) - (x as f64).max(x0)).clamp(0.0, 1.0) as f32;
+                let px = &mut img.rgb[y * img.width + x];
+                *px = px.map(|c| srgb::encode(f * grey + (1.0 - f) * lin[c as usize]));
+            }
+        }
+    }
+
+    fn found(img: &Image) -> usize {
+        let cam = Camera::new(&CameraParams::default(), Pose::default());
+        let mut det = Detector::new(&DetectorParams::default());
+        let mut out = Vec::new();
+        det.detect(img, &cam, &mut out);
+        out.len()
+    }
+
+    #[test]
+    fn a_panel_without_poles_is_not_a_fence() {
+        // 12 x 8 px: a fence about 10 m away, its poles 0.4 px wide, 15 px above the panel
+        let (x0, y0) = (150.3, 100.4);
+        let mut img = panel_on_snow(x0, x0 + 12.0, y0, y0 + 8.0);
+        assert_eq!(found(&img), 0, "a box of the fence's colour");
+        pole(&mut img, x0 - 0.6, x0 - 0.2, 85, 101);
+        assert_eq!(found(&img), 1, "one pole");
+        pole(&mut img, x0 + 12.2, x0 + 12.6, 85, 101);
+        assert_eq!(found(&img), 1, "both poles");
+    }
+
     fn measured(img: &Image, exponent: f64) -> [f64; 2] {
         let cam = Camera::new(&CameraParams::default(), Pose::default());
         let mut det = Detector::new(&DetectorParams {
             edge_mix_exponent: exponent,
+            pole_min_contrast: 0.0,
             ..Default::default()
         });
         let mut out = Vec::new();

@@ -490,8 +490,8 @@ fn vision_renders_frames_and_detects_fences_in_them() {
 /// tuned on, and `assets/vision-set-holdout`, seed 11, held out): they are in the layout
 /// `vision eval --images` reads, and scoring them gives the figures recorded in
 /// docs/vision-set.md. The floors below are regression guards under the measured values
-/// (detection 0.980 and 0.969, false detections 0.41 and 0.37 per frame, distance error 4.5 %
-/// and 5.1 %), not the targets.
+/// (detection 0.971 and 0.963, false detections 0.18 and 0.13 per frame, distance error 2.7 %
+/// and 3.1 %), not the targets.
 #[test]
 fn the_independent_image_sets_are_scored() {
     for (dir, frames) in [("vision-set", 180), ("vision-set-holdout", 200)] {
@@ -505,10 +505,10 @@ fn the_independent_image_sets_are_scored() {
         // the ground truth's conventions agree with the detector's: found fences lie within a
         // fraction of a degree of their labelled bearing
         assert!(r["bearing_error_deg"][0].as_f64().unwrap() < 0.1, "{r}");
-        assert!(r["detection_rate"].as_f64().unwrap() >= 0.96, "{r}");
-        assert!(r["false_per_frame"].as_f64().unwrap() <= 0.45, "{r}");
+        assert!(r["detection_rate"].as_f64().unwrap() >= 0.955, "{r}");
+        assert!(r["false_per_frame"].as_f64().unwrap() <= 0.25, "{r}");
         assert!(
-            r["distance_error_median"][0].as_f64().unwrap() <= 0.08,
+            r["distance_error_median"][0].as_f64().unwrap() <= 0.04,
             "{r}"
         );
     }
