@@ -529,7 +529,7 @@ impl Detector {
     /// of a path-traced dark panel sat about 0.4 px inside it on each side (the distance from
     /// the height 4-5 % too far on both vision sets). Returns `[width, height]` and the centre
     /// `[a, b]` in the turned image, px.
-    fn refine(&self, img: &Image, c: &Candidate) -> ([f64; 2], [f64; 2], f64) {
+    fn refine(&self, img: &Image, c: &Candidate) -> ([f64; 2], [f64; 2]) {
         let (w, h) = self.dims;
         let ch = &self.chroma[c.cls];
         let t = &self.gain;
@@ -577,7 +577,7 @@ impl Detector {
         let [w0, h0] = c.size;
         let (ma, mb) = (0.5 * (c.a[0] + c.a[1]), c.b_max + 0.5 - 0.5 * h0);
         if core_n == 0 || ring_n == 0 {
-            return ([w0, h0], [ma, mb], f64::INFINITY);
+            return ([w0, h0], [ma, mb]);
         }
         let inside = core / core_n as f64;
         let span = (inside - around).max(1e-6);
@@ -649,21 +649,21 @@ impl Detector {
             }
         }
         if wn == 0 || hn == 0 {
-            return ([w0, h0], [ma, mb], f64::INFINITY);
+            return ([w0, h0], [ma, mb]);
         }
         let width = (wsum / wn as f64).clamp(0.5 * w0, 2.0 * w0);
         let height = (hsum / hn as f64).clamp(0.5 * h0, 2.0 * h0);
         let (ca, cb) = (wpos / wn as f64, hpos / hn as f64);
-        let pole = self.pole(img, [ca, cb], [width, height]);
-        ([width, height], [ca, cb], pole)
+        ([width, height], [ca, cb])
     }
 
-    /// The clearer of the two poles above the panel's top corners (centre `[a, b]` and size
-    /// in the turned image, px): along each, the mean over its length of how much a point
-    /// differs from the points 2.5 px either side of it when it differs from both the same
-    /// way, less their own difference (a thin line, not an edge), over the background's
-    /// brightness; the best of a few places from half a pixel inside the corner to 2 px out.
-    fn pole(&self, img: &Image, centre: [f64; 2], size: [f64; 2]) -> f64 {
+    /// Whether a pole stands above one of the panel's top corners (centre `[a, b]` and size
+    /// in the turned image, px), by at least `need`: along it, the mean over its length of
+    /// how much a point differs from the points 2.5 px either side of it when it differs from
+    /// both the same way, less their own difference (a thin line, not an edge), over the
+    /// background's brightness; at a few places from half a pixel inside the corner to 2 px
+    /// out, the first that shows one ends the search.
+    fn has_pole(&self, img: &Image, centre: [f64; 2], size: [f64; 2], need: f64) -> bool {
         let (w, h) = self.dims;
         let t = &self.gain;
         let [sr, cr, cx, cy] = self.roll;
@@ -688,7 +688,6 @@ impl Detector {
         let top = centre[1] - 0.5 * height;
         let length = 0.8 * self.p.pole_above_m / self.p.fence[1] * height;
         let steps = ((length - 1.5) / 0.5).floor().max(1.0) as usize;
-        let mut best = 0f64;
         for side in [-1.0, 1.0] {
             for k in 0..=10 {
                 let a = centre[0] + side * (0.5 * width - 0.5 + 0.25 * k as f64);
@@ -714,12 +713,12 @@ impl Detector {
                     sum += line / bg.max(1e-3);
                     n += 1;
                 }
-                if n >= 2 {
-                    best = best.max(sum / n as f64);
+                if n >= 2 && sum / n as f64 >= need {
+                    return true;
                 }
             }
         }
-        best
+        false
     }
 
     /// Stage 6: bearing and distance of a kept candidate.
@@ -732,7 +731,7 @@ impl Detector {
     ) -> Option<Detection> {
         let (sr, cr) = cam.pose.roll.sin_cos();
         let [cx, cy] = cam.centre;
-        let ([width, height], [ma, mb], pole) = self.refine(img, c);
+        let ([width, height], [ma, mb]) = self.refine(img, c);
         // back to image coordinates
         let (u, v) = (cr * ma + sr * mb + cx, -sr * ma + cr * mb + cy);
         let ray = cam.ray(u, v);
@@ -772,7 +771,8 @@ impl Detector {
         }
         // and poles
         let d0 = self.p.pole_contrast_distance_m;
-        if pole < self.p.pole_min_contrast * (d0 / distance.max(1e-3)).min(1.0) {
+        let need = self.p.pole_min_contrast * (d0 / distance.max(1e-3)).min(1.0);
+        if need > 0.0 && !self.has_pole(img, [ma, mb], [width, height], need) {
             return None;
         }
         let corner = |da: f64, db: f64| {
