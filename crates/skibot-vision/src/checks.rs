@@ -65,29 +65,22 @@ impl DetectorParams {
         );
         // at most a whole frame of the largest camera
         c.count("detector.min_pixels", d.min_pixels as u64, 1, 4096 * 4096);
-        c.positive("detector.aspect[0]", d.aspect[0], 100.0);
-        c.positive("detector.aspect[1]", d.aspect[1], 100.0);
-        if d.aspect[0] > d.aspect[1] {
-            c.fail(
-                "detector.aspect",
-                format!("{:?}", d.aspect),
-                "must be [min, max]",
-            );
+        // width over height ranges: positive, the least first
+        for (field, r) in [
+            ("detector.aspect", d.aspect),
+            ("detector.refined_aspect", d.refined_aspect),
+        ] {
+            c.positive(&format!("{field}[0]"), r[0], 100.0);
+            c.positive(&format!("{field}[1]"), r[1], 100.0);
+            if r[0] > r[1] {
+                c.fail(field, format!("{r:?}"), "must be [min, max]");
+            }
         }
         c.positive("detector.fence[0]", d.fence[0], 10.0);
         c.positive("detector.fence[1]", d.fence[1], 10.0);
         c.within("detector.width_correction", d.width_correction, 0.1, 10.0);
         c.within("detector.edge_mix_exponent", d.edge_mix_exponent, 0.0, 3.0);
         c.positive("detector.pole_above_m", d.pole_above_m, 10.0);
-        c.positive("detector.refined_aspect[0]", d.refined_aspect[0], 100.0);
-        c.positive("detector.refined_aspect[1]", d.refined_aspect[1], 100.0);
-        if d.refined_aspect[0] > d.refined_aspect[1] {
-            c.fail(
-                "detector.refined_aspect",
-                format!("{:?}", d.refined_aspect),
-                "must be [min, max]",
-            );
-        }
         c.within("detector.pole_min_contrast", d.pole_min_contrast, 0.0, 1.0);
         c.positive(
             "detector.pole_contrast_distance_m",

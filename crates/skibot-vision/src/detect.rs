@@ -623,37 +623,32 @@ impl Detector {
             Some((edge(1.0, from)?, edge(-1.0, to)?))
         };
         // the width along three lines through the panel's middle rows, the height along three
-        // through its middle columns, each from 3 px outside the first guess's edges
-        let (mut wsum, mut wpos, mut wn) = (0.0, 0.0, 0usize);
-        for f in [-0.25, 0.0, 0.25] {
-            let b = mb + f * h0;
-            let reach = 0.5 * w0 + 3.0;
-            if let Some((l, rr)) = cross(ma - reach, ma + reach, &|a| at(a, b)) {
-                if rr > l {
-                    wsum += rr - l;
-                    wpos += 0.5 * (l + rr);
-                    wn += 1;
+        // through its middle columns, each from 3 px outside the first guess's edges: the mean
+        // length between the crossings and the mean of their midpoints, if any line crosses
+        let span_of = |along: usize| -> Option<(f64, f64)> {
+            let (size, centre) = ([w0, h0], [ma, mb]);
+            let across = 1 - along;
+            let (mut len, mut mid, mut n) = (0.0, 0.0, 0usize);
+            for f in [-0.25, 0.0, 0.25] {
+                let off = centre[across] + f * size[across];
+                let reach = 0.5 * size[along] + 3.0;
+                let point = |s: f64| if along == 0 { at(s, off) } else { at(off, s) };
+                if let Some((lo, hi)) = cross(centre[along] - reach, centre[along] + reach, &point)
+                {
+                    if hi > lo {
+                        len += hi - lo;
+                        mid += 0.5 * (lo + hi);
+                        n += 1;
+                    }
                 }
             }
-        }
-        let (mut hsum, mut hpos, mut hn) = (0.0, 0.0, 0usize);
-        for f in [-0.25, 0.0, 0.25] {
-            let a = ma + f * w0;
-            let reach = 0.5 * h0 + 3.0;
-            if let Some((t, bot)) = cross(mb - reach, mb + reach, &|b| at(a, b)) {
-                if bot > t {
-                    hsum += bot - t;
-                    hpos += 0.5 * (t + bot);
-                    hn += 1;
-                }
-            }
-        }
-        if wn == 0 || hn == 0 {
+            (n > 0).then(|| (len / n as f64, mid / n as f64))
+        };
+        let (Some((width, ca)), Some((height, cb))) = (span_of(0), span_of(1)) else {
             return ([w0, h0], [ma, mb]);
-        }
-        let width = (wsum / wn as f64).clamp(0.5 * w0, 2.0 * w0);
-        let height = (hsum / hn as f64).clamp(0.5 * h0, 2.0 * h0);
-        let (ca, cb) = (wpos / wn as f64, hpos / hn as f64);
+        };
+        let width = width.clamp(0.5 * w0, 2.0 * w0);
+        let height = height.clamp(0.5 * h0, 2.0 * h0);
         ([width, height], [ca, cb])
     }
 

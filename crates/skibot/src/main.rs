@@ -1227,8 +1227,9 @@ fn main() -> ExitCode {
                 scenario,
                 images: Some(set_dir),
                 ..
-            } => match load(scenario.as_deref()) {
-                Ok((s, _, _)) => eval_set(&s, &set_dir),
+            } => match prepared(scenario.as_deref(), None, &[], None) {
+                // validated as a run's scenario is, though only its camera and detector are used
+                Ok((s, _, _, _)) => eval_set(&s, &set_dir),
                 Err(e) => Ok(Err(e)),
             },
             VisionCommand::ExportSet {
@@ -1299,8 +1300,8 @@ fn main() -> ExitCode {
                 fence_height_m,
             } => (|| {
                 let mut s = match scenario.as_deref() {
-                    Some(p) => match load(Some(p)) {
-                        Ok((s, _, _)) => s,
+                    Some(p) => match prepared(Some(p), None, &[], None) {
+                        Ok((s, _, _, _)) => s,
                         Err(e) => return Ok(Err(e)),
                     },
                     None => Scenario::default(),

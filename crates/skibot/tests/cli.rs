@@ -1469,3 +1469,25 @@ fn rendered_frames_go_into_the_mcap_file() {
     // the images valid against Foxglove's own CompressedImage schema, as every message
     assert_eq!(v["invalid"], serde_json::json!({}), "{v}");
 }
+
+/// The vision commands that take a scenario check it as `run` does: a detector setting out of
+/// its range is refused by name (exit code 2), not used.
+#[test]
+fn vision_commands_refuse_an_invalid_scenario_by_name() {
+    let dir = tmp("vision-invalid");
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[detector]\nrefined_aspect = [2.0, 0.5]\n").unwrap();
+    let bad = bad.to_str().unwrap();
+    let set = format!("{}/../../assets/vision-set", env!("CARGO_MANIFEST_DIR"));
+    let image = format!("{set}/frame_0000.jpg");
+    for args in [
+        vec!["vision", "eval", bad, "--images", &set],
+        vec!["vision", "detect", "--scenario", bad, &image],
+    ] {
+        let o = skibot(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("detector.refined_aspect"), "{args:?}: {err}");
+    }
+}
