@@ -1195,6 +1195,15 @@ fn row_span(pts: &[[f64; 2]; 4], yc: f64) -> Option<(f64, f64)> {
     lo.is_finite().then_some((lo, hi))
 }
 
+/// A pixel `cover` of which a surface of linear colour `lin_col` covers, over what it shows:
+/// the two mixed in linear light, as light mixes on a sensor.
+fn blend(px: &mut [u8; 3], lin_col: [f32; 3], cover: f32) {
+    let lin = srgb::linear_table();
+    for j in 0..3 {
+        px[j] = srgb::encode(cover * lin_col[j] + (1.0 - cover) * lin[px[j] as usize]);
+    }
+}
+
 /// Sub-rows a pixel row is sampled at for the coverage of a quad's edges.
 const AA_ROWS: usize = 4;
 
@@ -1258,11 +1267,7 @@ fn fill_quad(cam: &Camera, q: &[[f64; 3]; 4], col: [f64; 3], img: &mut Image, de
             if cover <= 0.0 {
                 continue;
             }
-            let px = &mut img.rgb[i];
-            for j in 0..3 {
-                let under = lin[px[j] as usize];
-                px[j] = srgb::encode(cover * lin_rgb[j] + (1.0 - cover) * under);
-            }
+            blend(&mut img.rgb[i], lin_rgb, cover);
             if cover >= 0.5 {
                 depth[i] = zf;
             }
@@ -1270,9 +1275,10 @@ fn fill_quad(cam: &Camera, q: &[[f64; 3]; 4], col: [f64; 3], img: &mut Image, de
     }
 }
 
-/// Fills a thin upright quad (a pole) with its colour weighted by how much of each pixel's row
-/// it covers, so that a pole narrower than a pixel still shows, faintly, as a real camera's
-/// would; depth-tested, and it hides what is behind only where it covers half the pixel.
+/// Fills a thin upright quad (a pole) with its colour by how much of each pixel's row it covers,
+/// mixed in linear light with what is behind, so that a pole narrower than a pixel still shows,
+/// faintly, as a real camera's would; depth-tested, and it hides what is behind only where it
+/// covers half the pixel.
 fn fill_thin_quad(
     cam: &Camera,
     q: &[[f64; 3]; 4],
@@ -1287,7 +1293,8 @@ fn fill_thin_quad(
     let Some(rows) = quad_rows(&pts, cam.height as f64) else {
         return;
     };
-    let col = col.map(|c| c.clamp(0.0, 255.0));
+    let lin = srgb::linear_table();
+    let lin_col = col.map(|c| lin[c.clamp(0.0, 255.0) as u8 as usize]);
     for v in rows {
         let Some((lo, hi)) = row_span(&pts, v as f64 + 0.5) else {
             continue;
@@ -1301,10 +1308,7 @@ fn fill_thin_quad(
             if cover <= 0.0 || (z as f32) >= depth[i] {
                 continue;
             }
-            let px = &mut img.rgb[i];
-            for j in 0..3 {
-                px[j] = (px[j] as f64 + cover * (col[j] - px[j] as f64)).round() as u8;
-            }
+            blend(&mut img.rgb[i], lin_col, cover as f32);
             if cover >= 0.5 {
                 depth[i] = z as f32;
             }
