@@ -5,7 +5,8 @@
 
 PPO (MlpPolicy) learns the upper level's task from what the upper level sees (the lower level's
 report and perception, docs in `skibot.envs`): the curvature and stance height to command at
-30 Hz. Training episodes draw their seeds at random (from 0 to 2^31); the policy is then scored
+30 Hz. Training episodes start from seeds `--seed` to `--seed + envs - 1` and then draw theirs at
+random (from 0 to 2^31, so a held-out seed is met with odds of about 1e-8); the policy is scored
 deterministically on the held-out seeds `--first` on (1000 on), beside the same network before
 training and the scenario's own navigation (`skibot.run`), on the same seeds. Prints one JSON
 object: for each policy the mean return, gates passed and runs finished with every gate.
@@ -64,7 +65,7 @@ def main():
     ap.add_argument("--envs", type=int, default=4, help="environments stepped together in training")
     ap.add_argument("--held-out", type=int, default=10, help="held-out seeds scored")
     ap.add_argument("--first", type=int, default=1000, help="first held-out seed")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the training (network, episodes)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the training (network, first episodes)")
     a = ap.parse_args()
     if a.timesteps < 1 or a.envs < 1 or a.held_out < 1:
         ap.error("--timesteps, --envs and --held-out must be at least 1")
@@ -106,9 +107,9 @@ def main():
     print(
         json.dumps(
             {
-                "timesteps": a.timesteps,
+                "timesteps": model.num_timesteps,
                 "train_s": round(train_s, 1),
-                "steps_per_s": round(a.timesteps / max(train_s, 1e-9)),
+                "steps_per_s": round(model.num_timesteps / max(train_s, 1e-9)),
                 "held_out_seeds": [seeds[0], seeds[-1]],
                 "untrained": summary(before, gates_total),
                 "trained": summary(after, gates_total),

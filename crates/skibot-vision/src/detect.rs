@@ -10,9 +10,11 @@
 //!    blur), one per place;
 //! 5. fence-shaped only: not cut by the border, width over height and how fully the panel fills
 //!    its rectangle, measured in the image turned back by the camera's roll (the rectangle of
-//!    the paper, rotated by theta + q3 + psi);
+//!    the paper, rotated by theta + q3 + psi); then its edges found below the pixel (where each
+//!    pixel's part covered by the panel crosses a half), and kept only with the fence's
+//!    proportions seen from its azimuth and a pole above one of its top corners;
 //! 6. bearing from the image position through the camera model and distance from the known
-//!    fence width.
+//!    fence width and height.
 
 use serde::{Deserialize, Serialize};
 use skibot_msgs::FenceColor;
@@ -50,13 +52,13 @@ pub struct DetectorParams {
     pub fence: [f64; 2],
     /// Scale on the measured width (1.0).
     pub width_correction: f64,
-    /// Where an edge is placed (0.3): at the share `1 / (1 + r^e)` of the chromaticity
-    /// contrast, `r` the background's brightness over the panel's. A pixel half covered by a
-    /// dark panel on bright snow shows less than half the panel's chromaticity, the snow's
-    /// light diluting its colour: `e = 1` where the colours mixed in linear light, `e = 0`
-    /// places the edges at half the contrast. 0.3 was measured on the tuning vision set (path
-    /// traced, JPEG: the colours mix at half resolution in gamma-encoded values;
-    /// docs/vision-set.md).
+    /// How a pixel's share `k` of the chromaticity contrast tells the part `f` of it a panel
+    /// covers (0.3): `k = f / (f + (1 - f) r^e)`, `r` the background's brightness over the
+    /// panel's; the edges are where `f` crosses a half. A pixel half covered by a dark panel
+    /// on bright snow shows less than half the panel's chromaticity, the snow's light diluting
+    /// its colour: `e = 1` where the colours mix in linear light, `e = 0` takes `f = k`. 0.3 is
+    /// the best of 0.2-1 on the tuning vision set (path traced, denoised, JPEG, which keeps
+    /// colour at half resolution in gamma-encoded values; docs/vision-set.md).
     pub edge_mix_exponent: f64,
     /// How far a fence's poles stand above its panel, m (0.7): the detector looks for them
     /// there.
@@ -70,8 +72,8 @@ pub struct DetectorParams {
     /// See `pole_min_contrast`, m (10).
     pub pole_contrast_distance_m: f64,
     /// The panel measured below the pixel: its width over height against the fence's seen
-    /// from its azimuth (`fence[0] / fence[1]` times the cosine of the azimuth) within this
-    /// range (0.5, 2.0): a post or a box seen end on is not a fence.
+    /// from its azimuth (`fence[0] / fence[1]` times the cosine of the azimuth, at least 0.2)
+    /// within this range (0.5, 2.0): a post or a box seen end on is not a fence.
     pub refined_aspect: [f64; 2],
     /// How far a fence may turn from facing straight uphill, deg (10): weighs the distance
     /// from its width against the distance from its height, which the turn does not change.
@@ -682,7 +684,9 @@ impl Detector {
         let [width, height] = size;
         let top = centre[1] - 0.5 * height;
         let length = 0.8 * self.p.pole_above_m / self.p.fence[1] * height;
-        let steps = ((length - 1.5) / 0.5).floor().max(1.0) as usize;
+        // (never longer than the image: a fence setting far from the real one must not make
+        // the search endless)
+        let steps = (((length - 1.5) / 0.5).floor().max(1.0) as usize).min(2 * (w + h));
         for side in [-1.0, 1.0] {
             for k in 0..=10 {
                 let a = centre[0] + side * (0.5 * width - 0.5 + 0.25 * k as f64);
@@ -716,7 +720,8 @@ impl Detector {
         false
     }
 
-    /// Stage 6: bearing and distance of a kept candidate.
+    /// Stages 5 (the panel below the pixel, its proportions and poles) and 6 (bearing and
+    /// distance) of a kept candidate; `None` if it is not a fence after all.
     fn measure(
         &self,
         img: &Image,
@@ -732,11 +737,17 @@ impl Detector {
         let ray = cam.ray(u, v);
         let az = ray[1].atan2(ray[0]);
         let bearing = wrap(az - cam.pose.heading);
-        // from the width: the fence faces uphill (its normal is x), so seen from azimuth az its
-        // width shrinks by |cos az|; depth along the optical axis from the pinhole, then along
-        // the ray
-        let depth = cam.focal * self.p.fence[0] * az.cos().abs().max(0.2)
-            / (width * self.p.width_correction);
+        // the fence faces uphill (its normal is x), so seen from azimuth az its width shrinks
+        // by |cos az|: a fence has the fence's proportions, seen from where it stands
+        let foreshortening = az.cos().abs().max(0.2);
+        let expected = self.p.fence[0] / self.p.fence[1] * foreshortening;
+        let ratio = width / height.max(1e-9) / expected;
+        if !(self.p.refined_aspect[0]..=self.p.refined_aspect[1]).contains(&ratio) {
+            return None;
+        }
+        // from the width: depth along the optical axis from the pinhole, then along the ray
+        let depth =
+            cam.focal * self.p.fence[0] * foreshortening / (width * self.p.width_correction);
         let xn = (u - cx) / cam.focal;
         let by_width = depth * (1.0 + xn * xn).sqrt();
         // from the height: the panel is upright, so the tangents of the angles below the
@@ -758,13 +769,7 @@ impl Detector {
         let ew = (0.5 / width).powi(2) + (self.p.yaw_deg.to_radians() * az.tan().abs()).powi(2);
         let eh = (0.5 / height).powi(2);
         let distance = (by_width / ew + by_height / eh) / (1.0 / ew + 1.0 / eh);
-        // a fence has the fence's proportions, seen from where it stands
-        let expected = self.p.fence[0] / self.p.fence[1] * az.cos().abs().max(0.2);
-        let ratio = width / height.max(1e-9) / expected;
-        if !(self.p.refined_aspect[0]..=self.p.refined_aspect[1]).contains(&ratio) {
-            return None;
-        }
-        // and poles
+        // a fence has poles
         let d0 = self.p.pole_contrast_distance_m;
         let need = self.p.pole_min_contrast * (d0 / distance.max(1e-3)).min(1.0);
         if need > 0.0 && !self.has_pole(img, [ma, mb], [width, height], need) {
@@ -902,8 +907,16 @@ mod tests {
         assert_eq!(found(&img), 1, "both poles");
     }
 
-    fn measured(img: &Image, exponent: f64) -> [f64; 2] {
-        let cam = Camera::new(&CameraParams::default(), Pose::default());
+    /// The detection's width, height and top-left corner, px, with the camera rolled by
+    /// `roll` (rad).
+    fn measured_rolled(img: &Image, exponent: f64, roll: f64) -> ([f64; 2], [f64; 2]) {
+        let cam = Camera::new(
+            &CameraParams::default(),
+            Pose {
+                roll,
+                ..Default::default()
+            },
+        );
         let mut det = Detector::new(&DetectorParams {
             edge_mix_exponent: exponent,
             pole_min_contrast: 0.0,
@@ -913,7 +926,12 @@ mod tests {
         det.detect(img, &cam, &mut out);
         assert_eq!(out.len(), 1, "{out:?}");
         let c = out[0].corners;
-        [c[1][0] - c[0][0], c[3][1] - c[0][1]]
+        let d = |p: [f64; 2], q: [f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]);
+        ([d(c[1], c[0]), d(c[3], c[0])], c[0])
+    }
+
+    fn measured(img: &Image, exponent: f64) -> [f64; 2] {
+        measured_rolled(img, exponent, 0.0).0
     }
 
     #[test]
@@ -922,8 +940,12 @@ mod tests {
         for (x0, y0) in [(150.0, 90.0), (150.3, 90.6), (149.7, 90.25)] {
             let (pw, ph) = (18.4, 12.3);
             let img = panel_on_snow(x0, x0 + pw, y0, y0 + ph);
-            // at the level a half-covered pixel shows in linear light (e = 1)
-            let [w, h] = measured(&img, 1.0);
+            // at the level a half-covered pixel shows in linear light (e = 1), in its place
+            let ([w, h], tl) = measured_rolled(&img, 1.0, 0.0);
+            assert!(
+                (tl[0] - x0).abs() < 0.15 && (tl[1] - y0).abs() < 0.15,
+                "{tl:?} at {x0}, {y0}"
+            );
             assert!(
                 (w - pw).abs() < 0.2 && (h - ph).abs() < 0.2,
                 "{w} x {h} at {x0}, {y0}"
@@ -932,5 +954,66 @@ mod tests {
             let [w0, h0] = measured(&img, 0.0);
             assert!(w0 < pw - 0.25 && h0 < ph - 0.2, "{w0} x {h0}");
         }
+    }
+
+    /// A panel drawn turned by the image's roll (the camera rolled by `roll`, the image the
+    /// other way) is measured along its own sides, not the image's rows.
+    #[test]
+    fn a_rolled_panel_is_measured_along_its_own_sides() {
+        let (w, h) = (320usize, 200usize);
+        let [cx, cy] = Camera::new(&CameraParams::default(), Pose::default()).centre;
+        let roll = 0.3f64;
+        let (sr, cr) = roll.sin_cos();
+        let (pw, ph, ca, cb) = (24.0, 16.0, 10.0, 8.0);
+        let lin = srgb::linear_table();
+        let (snow, panel) = ([235u8, 238, 245], [20u8, 40, 150]);
+        let mut img = Image::new(w, h);
+        // each pixel's covered part from 8 x 8 samples, in the turned image's coordinates
+        for y in 0..h {
+            for x in 0..w {
+                let mut n = 0;
+                for j in 0..8 {
+                    for i in 0..8 {
+                        let u = x as f64 + (i as f64 + 0.5) / 8.0 - cx;
+                        let v = y as f64 + (j as f64 + 0.5) / 8.0 - cy;
+                        let (a, b) = (cr * u - sr * v, sr * u + cr * v);
+                        if (a - ca).abs() <= 0.5 * pw && (b - cb).abs() <= 0.5 * ph {
+                            n += 1;
+                        }
+                    }
+                }
+                let f = n as f32 / 64.0;
+                img.rgb[y * w + x] = std::array::from_fn(|k| {
+                    srgb::encode(f * lin[panel[k] as usize] + (1.0 - f) * lin[snow[k] as usize])
+                });
+            }
+        }
+        let ([mw, mh], _) = measured_rolled(&img, 1.0, roll);
+        assert!(
+            (mw - pw).abs() < 0.3 && (mh - ph).abs() < 0.3,
+            "{mw} x {mh}"
+        );
+        // with the roll taken the wrong way it is not measured so (if found at all)
+        let wrong = Camera::new(
+            &CameraParams::default(),
+            Pose {
+                roll: -roll,
+                ..Default::default()
+            },
+        );
+        let mut det = Detector::new(&DetectorParams {
+            edge_mix_exponent: 1.0,
+            pole_min_contrast: 0.0,
+            ..Default::default()
+        });
+        let mut out = Vec::new();
+        det.detect(&img, &wrong, &mut out);
+        let as_drawn = out.iter().any(|d| {
+            let c = d.corners;
+            let mw = (c[1][0] - c[0][0]).hypot(c[1][1] - c[0][1]);
+            let mh = (c[3][0] - c[0][0]).hypot(c[3][1] - c[0][1]);
+            (mw - pw).abs() < 0.3 && (mh - ph).abs() < 0.3
+        });
+        assert!(!as_drawn, "{out:?}");
     }
 }

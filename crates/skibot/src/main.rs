@@ -1299,12 +1299,16 @@ fn main() -> ExitCode {
                 fence_width_m,
                 fence_height_m,
             } => (|| {
-                let mut s = match scenario.as_deref() {
-                    Some(p) => match prepared(Some(p), None, &[], None) {
-                        Ok((s, _, _, _)) => s,
+                let (mut s, dir, name) = match scenario.as_deref() {
+                    Some(p) => match scenario_for(Some(p), None, &[]) {
+                        Ok(v) => v,
                         Err(e) => return Ok(Err(e)),
                     },
-                    None => Scenario::default(),
+                    None => (
+                        Scenario::default(),
+                        PathBuf::from("."),
+                        "default".to_string(),
+                    ),
                 };
                 let flags = [
                     ("--heading-deg", Some(heading_deg)),
@@ -1343,6 +1347,11 @@ fn main() -> ExitCode {
                         s.detector.fence
                     ))));
                 }
+                // the scenario with the flags in it checked as a run's is
+                let s = match s.prepare(&dir, &name) {
+                    Ok(p) => p.scenario,
+                    Err(e) => return Ok(Err(report(&e))),
+                };
                 let mut det = skibot_vision::Detector::new(&s.detector);
                 let mut all = Vec::new();
                 let mut unreadable = 0usize;

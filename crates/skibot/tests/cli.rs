@@ -1470,8 +1470,8 @@ fn rendered_frames_go_into_the_mcap_file() {
     assert_eq!(v["invalid"], serde_json::json!({}), "{v}");
 }
 
-/// The vision commands that take a scenario check it as `run` does: a detector setting out of
-/// its range is refused by name (exit code 2), not used.
+/// The vision commands that take a scenario check it as `run` does, with their flags in it: a
+/// setting out of its range is refused by name (exit code 2), not used.
 #[test]
 fn vision_commands_refuse_an_invalid_scenario_by_name() {
     let dir = tmp("vision-invalid");
@@ -1490,4 +1490,9 @@ fn vision_commands_refuse_an_invalid_scenario_by_name() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains("detector.refined_aspect"), "{args:?}: {err}");
     }
+    // a flag's value is checked with the scenario it goes into
+    let o = skibot(&["vision", "detect", "--pitch-deg", "500", &image]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("camera.pitch_deg"), "{err}");
 }
