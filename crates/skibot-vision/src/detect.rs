@@ -956,6 +956,67 @@ mod tests {
         }
     }
 
+    /// Any image, of any size down to a pixel, with any roll: the detector neither panics nor
+    /// reports a non-finite fence (random blocks of fence colours, black and white on snow,
+    /// noise).
+    #[test]
+    fn any_image_is_searched_without_a_panic() {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            // splitmix64
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        };
+        let mut det = Detector::new(&DetectorParams::default());
+        let mut out = Vec::new();
+        for _ in 0..400 {
+            let (w, h) = (1 + (next() % 64) as usize, 1 + (next() % 48) as usize);
+            let mut img = Image::new(w, h);
+            let base = [235u8, 238, 245];
+            img.rgb.iter_mut().for_each(|p| *p = base);
+            for _ in 0..(next() % 6) {
+                let col = match next() % 4 {
+                    0 => [20, 40, 150],
+                    1 => [170, 25, 30],
+                    2 => [0, 0, 0],
+                    _ => [255, 255, 255],
+                };
+                let (x0, y0) = ((next() as usize) % w, (next() as usize) % h);
+                let (bw, bh) = (1 + (next() as usize) % 30, 1 + (next() as usize) % 20);
+                for y in y0..(y0 + bh).min(h) {
+                    for x in x0..(x0 + bw).min(w) {
+                        img.rgb[y * w + x] = col;
+                    }
+                }
+            }
+            if next() % 3 == 0 {
+                img.rgb
+                    .iter_mut()
+                    .for_each(|p| *p = p.map(|c| c ^ (next() as u8 & 0x1F)));
+            }
+            let roll = (next() % 2001) as f64 / 1000.0 - 1.0;
+            let cam = Camera::new(
+                &CameraParams {
+                    width: w,
+                    height: h,
+                    ..Default::default()
+                },
+                Pose {
+                    roll,
+                    ..Default::default()
+                },
+            );
+            det.detect(&img, &cam, &mut out);
+            for d in &out {
+                assert!(d.distance.is_finite() && d.bearing.is_finite(), "{d:?}");
+                assert!(d.corners.iter().flatten().all(|v| v.is_finite()), "{d:?}");
+            }
+        }
+    }
+
     /// A panel drawn turned by the image's roll (the camera rolled by `roll`, the image the
     /// other way) is measured along its own sides, not the image's rows.
     #[test]
