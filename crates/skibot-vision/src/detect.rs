@@ -63,11 +63,13 @@ pub struct DetectorParams {
     /// How far a fence's poles stand above its panel, m (0.7): the detector looks for them
     /// there.
     pub pole_above_m: f64,
-    /// A fence must show a pole above one corner of its panel (0.02; 0: not asked): a thin
-    /// upright line darker or brighter than the background on both sides of it, by at least
-    /// this share of the background's brightness at `pole_contrast_distance_m` and nearer, and
-    /// by this times that distance over the fence's beyond it (a pole narrower than a pixel
-    /// shows the less the farther it is). A box or a jacket of a fence's colour has none.
+    /// A pole above one corner of a panel (0.02; 0: none looked for): a thin upright line
+    /// darker or brighter than the background on both sides of it, by at least this share of
+    /// the background's brightness at `pole_contrast_distance_m` and nearer, and by this times
+    /// that distance over the fence's beyond it (a pole narrower than a pixel shows the less
+    /// the farther it is). Where at least two of a frame's panels, and at least half, show
+    /// one, those that do not are dropped: a box or a jacket of a fence's colour has no pole.
+    /// In a frame whose fences show none, nothing is dropped.
     pub pole_min_contrast: f64,
     /// See `pole_min_contrast`, m (10).
     pub pole_contrast_distance_m: f64,
@@ -188,6 +190,8 @@ pub struct Detector {
     dims: (usize, usize),
     /// Each 8-bit value in white-balanced linear light, per channel (this frame's).
     gain: Vec<[f32; 256]>,
+    /// Whether each of this frame's detections shows a pole.
+    poled: Vec<bool>,
 }
 
 impl Detector {
@@ -311,6 +315,8 @@ impl Detector {
         let cands = most * self.p.levels.len();
         self.cands.reserve(cands.saturating_sub(self.cands.len()));
         self.kept.reserve(cands.saturating_sub(self.kept.len()));
+        self.poled.clear();
+        self.poled.reserve(cands.saturating_sub(self.poled.len()));
         let mut id = 0u32;
         for (cls, color) in [(0usize, FenceColor::Blue), (1, FenceColor::Red)] {
             self.cands.clear();
@@ -367,8 +373,22 @@ impl Detector {
                 }
             }
             for c in &self.kept {
-                out.extend(self.measure(img, c, color, cam));
+                if let Some((d, poled)) = self.measure(img, c, color, cam) {
+                    out.push(d);
+                    self.poled.push(poled);
+                }
             }
+        }
+        // where the frame shows fences with poles (two at least, and at least half of what it
+        // found), a panel without is not one; a world whose fences stand without poles loses
+        // nothing (a line met by chance above one panel's corner does not make it such a world)
+        let poled = self.poled.iter().filter(|p| **p).count();
+        if poled >= 2 && 2 * poled >= self.poled.len() {
+            let mut k = 0;
+            out.retain(|_| {
+                k += 1;
+                self.poled[k - 1]
+            });
         }
         out.sort_by(|a, b| a.distance.total_cmp(&b.distance));
     }
@@ -728,7 +748,7 @@ impl Detector {
         c: &Candidate,
         color: FenceColor,
         cam: &Camera,
-    ) -> Option<Detection> {
+    ) -> Option<(Detection, bool)> {
         let (sr, cr) = cam.pose.roll.sin_cos();
         let [cx, cy] = cam.centre;
         let ([width, height], [ma, mb]) = self.refine(img, c);
@@ -769,18 +789,16 @@ impl Detector {
         let ew = (0.5 / width).powi(2) + (self.p.yaw_deg.to_radians() * az.tan().abs()).powi(2);
         let eh = (0.5 / height).powi(2);
         let distance = (by_width / ew + by_height / eh) / (1.0 / ew + 1.0 / eh);
-        // a fence has poles
+        // whether it shows a pole (`detect` keeps only those that do where any does)
         let d0 = self.p.pole_contrast_distance_m;
         let need = self.p.pole_min_contrast * (d0 / distance.max(1e-3)).min(1.0);
-        if need > 0.0 && !self.has_pole(img, [ma, mb], [width, height], need) {
-            return None;
-        }
+        let poled = need > 0.0 && self.has_pole(img, [ma, mb], [width, height], need);
         let corner = |da: f64, db: f64| {
             let (a, b) = (ma + da, mb + db);
             [cr * a + sr * b + cx, -sr * a + cr * b + cy]
         };
         let (hw, hh) = (0.5 * width, 0.5 * height);
-        Some(Detection {
+        let d = Detection {
             color,
             pixels: c.pixels,
             centre: [u, v],
@@ -793,7 +811,8 @@ impl Detector {
             angle: -cam.pose.roll,
             bearing,
             distance,
-        })
+        };
+        Some((d, poled))
     }
 }
 
@@ -895,16 +914,77 @@ mod tests {
         out.len()
     }
 
+    /// Paints a navy panel `[x0, x1] x [y0, y1]` (px, continuous) into `img`, each pixel the
+    /// part of it the panel covers mixed in linear light with what it showed.
+    fn paint_panel(img: &mut Image, x0: f64, x1: f64, y0: f64, y1: f64) {
+        let lin = srgb::linear_table();
+        let panel = [20u8, 40, 150];
+        let w = img.width;
+        for y in (y0.floor() as usize)..=(y1.floor() as usize) {
+            for x in (x0.floor() as usize)..=(x1.floor() as usize) {
+                let fx = ((x as f64 + 1.0).min(x1) - (x as f64).max(x0)).clamp(0.0, 1.0);
+                let fy = ((y as f64 + 1.0).min(y1) - (y as f64).max(y0)).clamp(0.0, 1.0);
+                let f = (fx * fy) as f32;
+                let px = &mut img.rgb[y * w + x];
+                *px = std::array::from_fn(|k| {
+                    srgb::encode(f * lin[panel[k] as usize] + (1.0 - f) * lin[px[k] as usize])
+                });
+            }
+        }
+    }
+
+    /// Where the frame's fences have poles, a panel of their colour and size without is not
+    /// taken for one; where none has, panels are fences.
     #[test]
-    fn a_panel_without_poles_is_not_a_fence() {
+    fn a_panel_without_poles_is_not_a_fence_where_the_fences_have_them() {
+        let mut img = panel_on_snow(0.0, 0.0, 0.0, 0.0);
+        // three panels of a fence about 10 m away, 12 x 8 px
+        let at = [(60.3, 100.4), (150.3, 100.4), (240.3, 100.4)];
+        for (x0, y0) in at {
+            paint_panel(&mut img, x0, x0 + 12.0, y0, y0 + 8.0);
+        }
+        assert_eq!(found(&img), 3, "a world whose fences stand without poles");
+        // the first two with a pole each, the third without: a box
+        for (x0, _) in &at[..2] {
+            pole(&mut img, x0 - 0.6, x0 - 0.2, 85, 101);
+        }
+        let cam = Camera::new(&CameraParams::default(), Pose::default());
+        let mut det = Detector::new(&DetectorParams::default());
+        let mut out = Vec::new();
+        det.detect(&img, &cam, &mut out);
+        assert_eq!(out.len(), 2, "{out:?}");
+        assert!(out.iter().all(|d| d.centre[0] < 200.0), "{out:?}");
+        // one pole met by chance (on the first panel only) does not make a world of poles
+        let mut img = panel_on_snow(0.0, 0.0, 0.0, 0.0);
+        for (x0, y0) in at {
+            paint_panel(&mut img, x0, x0 + 12.0, y0, y0 + 8.0);
+        }
+        pole(&mut img, at[0].0 - 0.6, at[0].0 - 0.2, 85, 101);
+        assert_eq!(found(&img), 3);
+    }
+
+    /// The pole test on one panel: none without a pole, one with a pole 0.4 px wide on either
+    /// side.
+    #[test]
+    fn a_pole_narrower_than_a_pixel_is_seen_above_a_corner() {
         // 12 x 8 px: a fence about 10 m away, its poles 0.4 px wide, 15 px above the panel
         let (x0, y0) = (150.3, 100.4);
+        let cam = Camera::new(&CameraParams::default(), Pose::default());
+        let [cx, cy] = cam.centre;
+        let sees = |img: &Image| {
+            let mut det = Detector::new(&DetectorParams::default());
+            let mut out = Vec::new();
+            det.detect(img, &cam, &mut out);
+            let centre = [x0 + 6.0 - cx, y0 + 4.0 - cy];
+            det.has_pole(img, centre, [12.0, 8.0], 0.02)
+        };
         let mut img = panel_on_snow(x0, x0 + 12.0, y0, y0 + 8.0);
-        assert_eq!(found(&img), 0, "a box of the fence's colour");
+        assert!(!sees(&img), "a box of the fence's colour");
         pole(&mut img, x0 - 0.6, x0 - 0.2, 85, 101);
-        assert_eq!(found(&img), 1, "one pole");
+        assert!(sees(&img), "a pole on the left");
+        let mut img = panel_on_snow(x0, x0 + 12.0, y0, y0 + 8.0);
         pole(&mut img, x0 + 12.2, x0 + 12.6, 85, 101);
-        assert_eq!(found(&img), 1, "both poles");
+        assert!(sees(&img), "a pole on the right");
     }
 
     /// The detection's width, height and top-left corner, px, with the camera rolled by
