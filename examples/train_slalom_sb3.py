@@ -65,6 +65,7 @@ def main():
     ap.add_argument("--envs", type=int, default=4, help="environments stepped together in training")
     ap.add_argument("--held-out", type=int, default=10, help="held-out seeds scored")
     ap.add_argument("--first", type=int, default=1000, help="first held-out seed")
+    ap.add_argument("--gamma", type=float, default=0.99, help="PPO's discount a step (1/30 s)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the training (network, first episodes)")
     a = ap.parse_args()
     if a.timesteps < 1 or a.envs < 1 or a.held_out < 1:
@@ -79,6 +80,7 @@ def main():
         venv,
         n_steps=n_steps,
         batch_size=min(256, n_steps * a.envs),
+        gamma=a.gamma,
         seed=a.seed,
         verbose=0,
         device="cpu",
