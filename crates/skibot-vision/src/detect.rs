@@ -402,6 +402,21 @@ impl Detector {
         (cr * u - sr * v, sr * u + cr * v)
     }
 
+    /// The point `(a, b)` of the image turned back by the roll (the inverse of
+    /// [`Detector::turn`]) between pixel centres: the pixel at its upper left and the point's
+    /// fractions toward the next column and row, if all four pixels around it are in the image.
+    #[inline(always)]
+    fn between(&self, a: f64, b: f64) -> Option<(usize, usize, f64, f64)> {
+        let [sr, cr, cx, cy] = self.roll;
+        let (w, h) = self.dims;
+        let (u, v) = (cr * a + sr * b + cx - 0.5, -sr * a + cr * b + cy - 0.5);
+        let (xf, yf) = (u.floor(), v.floor());
+        if xf < 0.0 || yf < 0.0 || xf + 1.0 >= w as f64 || yf + 1.0 >= h as f64 {
+            return None;
+        }
+        Some((xf as usize, yf as usize, u - xf, v - yf))
+    }
+
     /// Stage 3: the component of pixels above `t` from `start`, stamped `id`.
     fn fill(&mut self, cls: usize, start: usize, t: f32, id: u32, w: usize, h: usize) -> Blob {
         let mut blob = Blob {
@@ -612,15 +627,11 @@ impl Detector {
             k * q / (1.0 - k + k * q)
         };
         let level = 0.5;
-        let (sr, cr, cx, cy) = (self.roll[0], self.roll[1], self.roll[2], self.roll[3]);
         // the covered part at a point of the turned image, bilinear between pixel centres
         let at = |a: f64, b: f64| -> f64 {
-            let (u, v) = (cr * a + sr * b + cx - 0.5, -sr * a + cr * b + cy - 0.5);
-            let (xf, yf) = (u.floor(), v.floor());
-            if xf < 0.0 || yf < 0.0 || xf + 1.0 >= w as f64 || yf + 1.0 >= h as f64 {
+            let Some((x, y, fx, fy)) = self.between(a, b) else {
                 return 0.0;
-            }
-            let (x, y, fx, fy) = (xf as usize, yf as usize, u - xf, v - yf);
+            };
             (cover(x, y) * (1.0 - fx) + cover(x + 1, y) * fx) * (1.0 - fy)
                 + (cover(x, y + 1) * (1.0 - fx) + cover(x + 1, y + 1) * fx) * fy
         };
@@ -683,15 +694,9 @@ impl Detector {
     fn has_pole(&self, img: &Image, centre: [f64; 2], size: [f64; 2], need: f64) -> bool {
         let (w, h) = self.dims;
         let t = &self.gain;
-        let [sr, cr, cx, cy] = self.roll;
         // white-balanced linear light at a point of the turned image, bilinear
         let rgb = |a: f64, b: f64| -> Option<[f64; 3]> {
-            let (u, v) = (cr * a + sr * b + cx - 0.5, -sr * a + cr * b + cy - 0.5);
-            let (xf, yf) = (u.floor(), v.floor());
-            if xf < 0.0 || yf < 0.0 || xf + 1.0 >= w as f64 || yf + 1.0 >= h as f64 {
-                return None;
-            }
-            let (x, y, fx, fy) = (xf as usize, yf as usize, u - xf, v - yf);
+            let (x, y, fx, fy) = self.between(a, b)?;
             let px = |x: usize, y: usize, k: usize| t[k][img.rgb[y * w + x][k] as usize] as f64;
             Some(std::array::from_fn(|k| {
                 (px(x, y, k) * (1.0 - fx) + px(x + 1, y, k) * fx) * (1.0 - fy)

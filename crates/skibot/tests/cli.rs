@@ -1474,9 +1474,7 @@ fn rendered_frames_go_into_the_mcap_file() {
 /// setting out of its range is refused by name (exit code 2), not used.
 #[test]
 fn vision_commands_refuse_an_invalid_scenario_by_name() {
-    let dir = tmp("vision-invalid");
-    std::fs::create_dir_all(&dir).unwrap();
-    let bad = dir.join("bad.toml");
+    let bad = tmp("vision-invalid").join("bad.toml");
     std::fs::write(&bad, "[detector]\nrefined_aspect = [2.0, 0.5]\n").unwrap();
     let bad = bad.to_str().unwrap();
     let set = format!("{}/../../assets/vision-set", env!("CARGO_MANIFEST_DIR"));
