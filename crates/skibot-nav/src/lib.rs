@@ -96,6 +96,12 @@ pub struct NavParams {
     pub heading_search_step_deg: f64,
     /// ... this many either side of the chord (8).
     pub heading_search_steps: usize,
+    /// `planned`: each gate's line is planned within the turns the robot will have at the speed
+    /// it will have there (its speed now and its measured acceleration, over the distance to the
+    /// passing points), not only the turns its margins allow now (true).
+    pub plan_at_gate_speed: bool,
+    /// Time constant of the acceleration measured from the GPS speed, s (2).
+    pub acceleration_filter_s: f64,
 }
 
 impl Default for NavParams {
@@ -122,6 +128,8 @@ impl Default for NavParams {
             lookahead_min_m: 3.0,
             heading_search_step_deg: 3.0,
             heading_search_steps: 8,
+            plan_at_gate_speed: true,
+            acceleration_filter_s: 2.0,
         }
     }
 }
@@ -219,11 +227,64 @@ impl NavParams {
             );
         }
         c.within(
+            &format!("{prefix}.acceleration_filter_s"),
+            self.acceleration_filter_s,
+            0.01,
+            100.0,
+        );
+        c.within(
             &format!("{prefix}.lookahead_min_m"),
             self.lookahead_min_m,
             0.1,
             50.0,
         );
+    }
+}
+
+/// The robot's tightest turn against its speed, tabulated from its own model (the curvature it
+/// holds at each speed: the carving ski at the deepest edging navigation asks for that the
+/// lower level's margins reachable from upright allow, and the edges' grip). Built once, before a
+/// run; navigation plans each gate's line with the turns of the speed it will have there, and the
+/// quickest-line yardstick and the feasibility test use the same table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TurnLimits {
+    step: f64,
+    kappa: Vec<f64>,
+    max: f64,
+}
+
+impl TurnLimits {
+    /// The curvature `limit(v)`, 1/m, tabulated every `step` m/s from 0 to at least `v_max`.
+    pub fn tabulate(v_max: f64, step: f64, mut limit: impl FnMut(f64) -> f64) -> Self {
+        let step = if step.is_finite() && step > 0.0 {
+            step
+        } else {
+            0.25
+        };
+        let n = (v_max.max(0.0) / step).ceil().min(1e5) as usize + 2;
+        let kappa: Vec<f64> = (0..n).map(|i| limit(i as f64 * step).max(0.0)).collect();
+        let max = kappa.iter().copied().fold(0.0, f64::max);
+        Self { step, kappa, max }
+    }
+
+    /// The same curvature at every speed (for tests and a robot with no speed limit on its
+    /// turns).
+    pub fn constant(kappa: f64) -> Self {
+        Self::tabulate(0.0, 1.0, |_| kappa)
+    }
+
+    /// The largest curvature the robot holds at speed `v`, 1/m (linear between the table's
+    /// speeds, the last entry beyond them).
+    pub fn at(&self, v: f64) -> f64 {
+        let x = (v / self.step).max(0.0);
+        let i = (x as usize).min(self.kappa.len() - 2);
+        let f = (x - i as f64).min(1.0);
+        self.kappa[i] + f * (self.kappa[i + 1] - self.kappa[i])
+    }
+
+    /// The largest curvature at any speed, 1/m.
+    pub fn max(&self) -> f64 {
+        self.max
     }
 }
 
@@ -502,6 +563,11 @@ pub struct Navigator {
     sight_m: f64,
     /// Where across the slope the robot started, m.
     start_y: f64,
+    /// The robot's tightest turn against its speed.
+    limits: TurnLimits,
+    /// The GPS speed last received and when, and the acceleration measured from it, m/s^2.
+    gps_last: Option<(f64, f64)>,
+    acceleration: f64,
 }
 
 fn side(color: FenceColor, flip: bool) -> f64 {
@@ -516,7 +582,7 @@ fn side(color: FenceColor, flip: bool) -> f64 {
 impl Navigator {
     /// A navigator starting from the known start pose; `flip_sides` keeps blue fences on the
     /// skier's right and red on its left (the course's rule); `sight_m` is how far perception
-    /// sees gates.
+    /// sees gates; `limits` are the robot's tightest turns against its speed.
     pub fn new(
         p: &NavParams,
         model: &RobotModel,
@@ -524,6 +590,7 @@ impl Navigator {
         heading: f64,
         flip_sides: bool,
         sight_m: f64,
+        limits: TurnLimits,
     ) -> Self {
         Self {
             p: p.clone(),
@@ -548,6 +615,9 @@ impl Navigator {
             line: Polyline::default(),
             sight_m,
             start_y: start[1],
+            limits,
+            gps_last: None,
+            acceleration: 0.0,
         }
     }
 
@@ -561,17 +631,18 @@ impl Navigator {
 
     /// `planned`: the passing point of gate `ci` at `clearance`, the point after it (the next
     /// gate's at the same clearance, or, unseen, one assumed at the same spacing back on the
-    /// previous side), the heading the line passes it with, and the line's tightest curvature.
-    /// The heading is the chord of its neighbours, or, where the arcs would then be tighter
-    /// than `kmax`, the heading nearest to it that keeps them within it (the least tight if
-    /// none does).
+    /// previous side), the heading the line passes it with, and how tight the line is: its
+    /// tightest curvature over what the robot holds there (`kmax[0]` on the way to the passing
+    /// point, `kmax[1]` after it; within the robot's turns at 1 or less). The heading is the
+    /// chord of its neighbours, or, where the arcs would then be tighter than the robot turns,
+    /// the heading nearest to it that keeps them within its turns (the least tight if none does).
     fn pass_at(
         &self,
         prev: [f64; 2],
         ci: usize,
         next: Option<usize>,
         clearance: f64,
-        kmax: f64,
+        kmax: [f64; 2],
     ) -> ([f64; 2], [f64; 2], f64, f64) {
         let b = self.passing_point(ci, clearance);
         let nxt = match next {
@@ -594,12 +665,12 @@ impl Navigator {
         let tightest = |h: f64| {
             let a = Biarc::new(prev, self.prev_heading, b, h);
             let c = Biarc::new(b, h, nxt, h);
-            a.k1.abs().max(a.k2.abs()).max(c.k1.abs()).max(c.k2.abs())
+            (a.k1.abs().max(a.k2.abs()) / kmax[0]).max(c.k1.abs().max(c.k2.abs()) / kmax[1])
         };
         let step = self.p.heading_search_step_deg.to_radians();
         let mut hb = chord;
         let mut best = tightest(chord);
-        if best > kmax {
+        if best > 1.0 {
             for i in 1..=self.p.heading_search_steps {
                 let mut found = false;
                 for sgn in [1.0, -1.0] {
@@ -608,7 +679,7 @@ impl Navigator {
                     if k < best {
                         (hb, best) = (h, k);
                     }
-                    found |= k <= kmax;
+                    found |= k <= 1.0;
                 }
                 if found {
                     break;
@@ -649,9 +720,7 @@ impl Navigator {
         self.line.push(prev);
         match cur {
             Some(ci) => {
-                let kmax = self
-                    .max_curvature(up, 1.0)
-                    .min(self.max_curvature(up, -1.0));
+                let kmax = self.line_limits(up, v, p0, ci, next);
                 // the clearance: line_clearance_m, narrowed by steps toward
                 // min_line_clearance_m while the line would be tighter than the robot turns
                 let widest = match self.aim_clearance {
@@ -661,7 +730,7 @@ impl Navigator {
                 let (lo, hi) = (self.p.min_line_clearance_m.min(widest), widest);
                 let (mut c, mut j) = (hi, 0);
                 let (mut b, mut nxt, mut hb, mut k) = self.pass_at(prev, ci, next, c, kmax);
-                while k > kmax && j < CLEARANCE_STEPS && hi - lo >= 1e-9 {
+                while k > 1.0 && j < CLEARANCE_STEPS && hi - lo >= 1e-9 {
                     j += 1;
                     c = hi - (hi - lo) * j as f64 / CLEARANCE_STEPS as f64;
                     (b, nxt, hb, k) = self.pass_at(prev, ci, next, c, kmax);
@@ -696,6 +765,42 @@ impl Navigator {
         let (h_line, _, off) = self.line.track([self.x, self.y]);
         let l = (v * self.p.lookahead_s).max(self.p.lookahead_min_m);
         k_line + 2.0 / l * wrap(h_line - self.phi) - off / (l * l)
+    }
+
+    /// `planned`: the curvature the robot holds on the way to gate `ci`'s passing point and
+    /// after it: what its margins allow now (the tighter way), and, with `plan_at_gate_speed`,
+    /// no more than its turn limits at the speed it will have at the passing point and at the
+    /// next (its speed `v` now, gaining its measured acceleration over the distance from `p0`).
+    fn line_limits(
+        &self,
+        up: &LowerState,
+        v: f64,
+        p0: [f64; 2],
+        ci: usize,
+        next: Option<usize>,
+    ) -> [f64; 2] {
+        let now = self
+            .max_curvature(up, 1.0)
+            .min(self.max_curvature(up, -1.0))
+            .max(1e-6);
+        if !self.p.plan_at_gate_speed {
+            return [now; 2];
+        }
+        let g = &self.landmarks[ci];
+        let d0 = (g.x - p0[0]).hypot(g.y - p0[1]);
+        let d1 = match next {
+            Some(ni) => {
+                let n = &self.landmarks[ni];
+                d0 + (n.x - g.x).hypot(n.y - g.y)
+            }
+            None => d0,
+        };
+        let speed = |d: f64| (v * v + 2.0 * self.acceleration * d).max(0.0).sqrt();
+        let (v0, v1) = (speed(d0), speed(d1));
+        [
+            now.min(self.limits.at(v.max(v0))).max(1e-6),
+            now.min(self.limits.at(v0.max(v1))).max(1e-6),
+        ]
     }
 
     /// The dead-reckoned pose `[x, y, heading]`.
@@ -827,8 +932,19 @@ impl Navigator {
     ) -> (LowerCommand, NavDetail) {
         let dt = (t - self.last_t).max(0.0);
         self.last_t = t;
-        // 1. dead reckoning (eqs. 21-23) with the GPS's horizontal speed
+        // 1. dead reckoning (eqs. 21-23) with the GPS's horizontal speed, and the acceleration
+        // measured from it (each new speed against the last)
         let v = gps_speed.max(0.1);
+        match self.gps_last {
+            Some((v_last, t_last)) if gps_speed != v_last && t > t_last => {
+                let a = (gps_speed - v_last) / (t - t_last);
+                let f = ((t - t_last) / self.p.acceleration_filter_s).min(1.0);
+                self.acceleration += f * (a - self.acceleration);
+                self.gps_last = Some((gps_speed, t));
+            }
+            None => self.gps_last = Some((gps_speed, t)),
+            _ => {}
+        }
         self.phi += up.speed * up.curvature * dt;
         self.x += gps_speed * self.phi.cos() * dt;
         self.y += gps_speed * self.phi.sin() * dt;
@@ -1091,7 +1207,15 @@ mod last_gate_tests {
             &SkiParams::default(),
             &MotorParams::default(),
         );
-        let mut n = Navigator::new(&NavParams::default(), &m, [0.0, 0.0], 0.0, false, sight_m);
+        let mut n = Navigator::new(
+            &NavParams::default(),
+            &m,
+            [0.0, 0.0],
+            0.0,
+            false,
+            sight_m,
+            TurnLimits::constant(0.1),
+        );
         n.landmarks[0] = Landmark {
             x: 12.0,
             y: 1.5,
@@ -1106,22 +1230,69 @@ mod last_gate_tests {
     }
 
     #[test]
+    fn the_line_is_planned_with_the_turns_of_the_speed_the_robot_will_have_there() {
+        // turns of 10 m up to 5 m/s, of 50 m from 6 m/s on
+        let mut n = navigator([0.0, 0.0], 20.0);
+        n.limits = TurnLimits::tabulate(20.0, 0.25, |v| if v < 5.0 { 0.1 } else { 0.02 });
+        let up = LowerState {
+            margin: [-0.3, 0.3],
+            ..Default::default()
+        };
+        let now = n.max_curvature(&up, 1.0).min(n.max_curvature(&up, -1.0));
+        assert!(now > 0.1, "the margins allow more than the table: {now}");
+        // at 4 m/s with no acceleration, the table's 10 m turns all the way
+        assert_eq!(n.line_limits(&up, 4.0, [0.0, 0.0], 0, None), [0.1; 2]);
+        // gaining 1 m/s^2 over the 12 m to the gate, it arrives at 6.3 m/s: 50 m turns
+        n.acceleration = 1.0;
+        assert_eq!(n.line_limits(&up, 4.0, [0.0, 0.0], 0, None), [0.02; 2]);
+        // from 4 m before it, 4.9 m/s at the gate: the table between its two values there
+        let k = n.line_limits(&up, 4.0, [8.0, 1.5], 0, None);
+        assert!(k[0] < 0.1 && k[0] > 0.02, "{k:?}");
+        // slowing down, the speed now bounds it
+        n.acceleration = -1.0;
+        assert_eq!(n.line_limits(&up, 4.0, [0.0, 0.0], 0, None), [0.1; 2]);
+        // and without the option, only the margins now count
+        n.acceleration = 1.0;
+        n.p.plan_at_gate_speed = false;
+        assert_eq!(n.line_limits(&up, 4.0, [0.0, 0.0], 0, None), [now; 2]);
+    }
+
+    #[test]
+    fn the_acceleration_is_measured_from_the_gps_speed() {
+        let mut n = navigator([0.0, 0.0], 20.0);
+        n.p.acceleration_filter_s = 0.5;
+        let up = LowerState::default();
+        let seen = Perception::nothing(0.0, 20.0);
+        // 0.5 m/s^2, new speeds at 4 Hz, the navigator stepping at 30 Hz (so a new speed is
+        // seen 0 to 33 ms late, and each difference over 0.23 or 0.27 s)
+        for i in 0..90 {
+            let t = i as f64 / 30.0;
+            let gps = 2.0 + 0.5 * (t * 4.0).floor() / 4.0;
+            n.step(t, &up, gps, &seen, 0);
+        }
+        assert!((n.acceleration - 0.5).abs() < 0.05, "{}", n.acceleration);
+    }
+
+    #[test]
     fn a_gate_after_the_last_is_assumed_only_where_perception_would_not_see_it() {
         // far from the gate, the one after it could be out of sight: assumed 12 m on, back on
         // the start's side, so the line passes the gate along the fall line
         let far = navigator([0.0, 0.0], 20.0);
-        let (b, nxt, h, _) = far.pass_at([0.0, 0.0], 0, None, 0.5, 1.0);
+        let (b, nxt, h, _) = far.pass_at([0.0, 0.0], 0, None, 0.5, [1.0; 2]);
         assert!(b[1] > 1.5, "passed on the red fence's left: {b:?}");
         assert_eq!(nxt, [24.0, 0.0]);
         assert!(h.abs() < 1e-9, "{h}");
         // near it, that gate would be in sight and is not there: the line leaves straight on
         let near = navigator([8.0, 1.0], 20.0);
-        let (b, nxt, h, _) = near.pass_at([0.0, 0.0], 0, None, 0.5, 1.0);
+        let (b, nxt, h, _) = near.pass_at([0.0, 0.0], 0, None, 0.5, [1.0; 2]);
         assert!((nxt[1] - 2.0 * b[1]).abs() < 1e-9, "{nxt:?}");
         assert!((h - b[1].atan2(b[0])).abs() < 1e-9, "{h}");
         // with a short sight, the same pose still assumes one
         let short = navigator([8.0, 1.0], 5.0);
-        assert_eq!(short.pass_at([0.0, 0.0], 0, None, 0.5, 1.0).1, [24.0, 0.0]);
+        assert_eq!(
+            short.pass_at([0.0, 0.0], 0, None, 0.5, [1.0; 2]).1,
+            [24.0, 0.0]
+        );
     }
 
     #[test]

@@ -41,3 +41,22 @@ fn plant(bencher: divan::Bencher) {
         plant.state.c.x
     });
 }
+
+/// Building a run from a checked scenario: the terrain's bump grid is made by `validate`, so
+/// this is the robot, its controllers, navigation's turn-limit table and the schedule.
+#[divan::bench(sample_count = 50)]
+fn new_run(bencher: divan::Bencher) {
+    let s = Scenario::default();
+    let terrain = s
+        .validate(std::path::Path::new("."), "default")
+        .expect("default scenario is valid");
+    bencher.bench_local(|| Simulation::new(&s, terrain.clone()));
+}
+
+/// Navigation's table of the robot's tightest turn against speed (0-25 m/s), from the
+/// controller's margins.
+#[divan::bench(sample_count = 50)]
+fn turn_limits(bencher: divan::Bencher) {
+    let s = Scenario::default();
+    bencher.bench_local(|| skibot_sim::optimal::turn_limits(&s, 25.0));
+}

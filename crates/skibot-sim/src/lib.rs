@@ -203,7 +203,7 @@ impl Simulation {
         let controller = LowLevelController::new(&model, &s.control, dt);
         // the quickest line for this robot, the yardstick of the run's time
         let optimal = (s.optimal.enabled && s.upper == Upper::Navigation)
-            .then(|| optimal::optimal_line(s, &plant.model.terrain).ok())
+            .then(|| optimal::optimal_line_remembered(s, &plant.model.terrain).ok())
             .flatten();
         let tracker =
             summary::Tracker::new(s, &plant.model.terrain, optimal.as_ref().map(|o| o.time_s));

@@ -9,7 +9,7 @@
 //! `dv/dt = g_t - mu |F| / m - rho Cd A v^2 / (2 m)`, with `g_t` the slope's gravity along the
 //! line and `|F| = m sqrt((g cos(slope))^2 + (v^2 kappa)^2)` (friction grows with the turn's load,
 //! as in the plant). A join is allowed only where the curvature is within the robot's tightest turn
-//! at the speed it has there ([`TurnLimits`]: the carving radius at navigation's deepest edging,
+//! at the speed it has there ([`turn_limits`]: the carving radius at navigation's deepest edging,
 //! the margins reachable from upright, the edges' grip). Each state keeps its quickest arrival and
 //! the speed of that arrival (a label-setting approximation: a quicker arrival is taken to be the
 //! better start for what follows, which holds when the quicker arrival is also the faster one).
@@ -18,61 +18,38 @@
 use serde::Serialize;
 use skibot_control::LowLevelController;
 use skibot_model::RobotModel;
-use skibot_nav::Biarc;
+use skibot_nav::{Biarc, TurnLimits};
 use skibot_world::Terrain;
 
 use crate::Scenario;
 
-/// The robot's tightest turn against its speed, tabulated.
-#[derive(Debug, Clone)]
-pub struct TurnLimits {
-    step: f64,
-    kappa: Vec<f64>,
-}
-
-impl TurnLimits {
-    /// The limits of the scenario's robot (its own model) from 0 to `v_max` m/s.
-    pub fn new(s: &Scenario, v_max: f64) -> Self {
-        let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
-        let c = LowLevelController::new(&model, &s.control, 1.0 / s.rates.control_hz);
-        let lc = s.navigation.stance_height_m;
-        let max_edge = s
-            .navigation
-            .max_edging_deg
-            .to_radians()
-            .min(model.max_inclination(lc));
-        let step = 0.25;
-        let n = (v_max / step).ceil() as usize + 2;
-        let g = s.snow.gravity_mps2;
-        let kappa = (0..n)
-            .map(|i| {
-                let v = i as f64 * step;
-                let m = c.margins_at(v, 0.0, lc, 0.0);
-                let deepest = m[1].min(-m[0]).max(0.0).min(max_edge);
-                let carve = model.ski.curvature_abs(deepest);
-                let grip = if v > 0.1 {
-                    s.contact.lateral_friction * g / (v * v)
-                } else {
-                    f64::INFINITY
-                };
-                carve.min(grip)
-            })
-            .collect();
-        Self { step, kappa }
-    }
-
-    /// The largest curvature the robot holds at speed `v`, 1/m.
-    pub fn at(&self, v: f64) -> f64 {
-        let x = (v / self.step).max(0.0);
-        let i = (x as usize).min(self.kappa.len() - 2);
-        let f = (x - i as f64).min(1.0);
-        self.kappa[i] + f * (self.kappa[i + 1] - self.kappa[i])
-    }
-
-    /// The largest curvature at any speed, 1/m.
-    pub fn max(&self) -> f64 {
-        self.kappa.iter().copied().fold(0.0, f64::max)
-    }
+/// The scenario's robot's tightest turn against its speed from 0 to `v_max` m/s, from its own
+/// model (the design, as its controllers know it): the carving radius at the deepest edging
+/// navigation asks for that the lower level's margins reachable from upright allow at that speed
+/// (eq. 16, the torso at its static optimum), and the edges' grip,
+/// `contact.lateral_friction` times the load. Navigation plans with it, the quickest line and
+/// the feasibility test are bounded by it.
+pub fn turn_limits(s: &Scenario, v_max: f64) -> TurnLimits {
+    let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
+    let c = LowLevelController::new(&model, &s.control, 1.0 / s.rates.control_hz);
+    let lc = s.navigation.stance_height_m;
+    let max_edge = s
+        .navigation
+        .max_edging_deg
+        .to_radians()
+        .min(model.max_inclination(lc));
+    let g = s.snow.gravity_mps2;
+    TurnLimits::tabulate(v_max, 0.25, |v| {
+        let m = c.margins_at(v, 0.0, lc, 0.0);
+        let deepest = m[1].min(-m[0]).max(0.0).min(max_edge);
+        let carve = model.ski.curvature_abs(deepest);
+        let grip = if v > 0.1 {
+            s.contact.lateral_friction * g / (v * v)
+        } else {
+            f64::INFINITY
+        };
+        carve.min(grip)
+    })
 }
 
 /// One point of the quickest line.
@@ -291,6 +268,43 @@ const ARC_STEP_M: f64 = 0.5;
 /// Most passes that settle a join's edge-change shift (it settles in a few).
 const SHIFT_PASSES: usize = 12;
 
+/// Most quickest lines [`optimal_line_remembered`] keeps (then it starts afresh).
+const REMEMBERED_LINES: usize = 64;
+
+/// [`optimal_line`], remembered for the process where the slope is a plane: the line depends on
+/// the course, the robot's own model and the plane's slope, not on the seed's noise and bumps,
+/// so the runs of a sweep over seeds of one course compute it once. The key is the whole
+/// scenario but its seed (as JSON) and the plane's slope, so any other change computes it anew.
+pub fn optimal_line_remembered(
+    s: &Scenario,
+    terrain: &Terrain,
+) -> Result<OptimalLine, OptimalError> {
+    type Memo = std::collections::HashMap<String, Result<OptimalLine, OptimalError>>;
+    static MEMO: std::sync::OnceLock<std::sync::Mutex<Memo>> = std::sync::OnceLock::new();
+    let key = terrain.plane_tan_slope().and_then(|tan| {
+        let mut unseeded = s.clone();
+        unseeded.seed = 0;
+        serde_json::to_string(&unseeded)
+            .ok()
+            .map(|j| format!("{:016x} {j}", tan.to_bits()))
+    });
+    let Some(key) = key else {
+        return optimal_line(s, terrain);
+    };
+    let memo = MEMO.get_or_init(Default::default);
+    if let Some(found) = memo.lock().ok().and_then(|m| m.get(&key).cloned()) {
+        return found;
+    }
+    let line = optimal_line(s, terrain);
+    if let Ok(mut m) = memo.lock() {
+        if m.len() >= REMEMBERED_LINES {
+            m.clear();
+        }
+        m.insert(key, line.clone());
+    }
+    line
+}
+
 /// The quickest line through the scenario's gates on `terrain`.
 pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, OptimalError> {
     let gates = &s.course.gates;
@@ -298,7 +312,7 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
         return Err(OptimalError::NoGates);
     }
     let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
-    let limits = TurnLimits::new(s, 40.0);
+    let limits = turn_limits(s, 40.0);
     let o = &s.optimal;
     let skier = Skier {
         terrain,
@@ -339,6 +353,7 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
         [g.x_m, g.y_m + outward * off]
     };
     let mut labels: Vec<Vec<Label>> = Vec::with_capacity(gates.len());
+    let mut order: Vec<(f64, usize)> = Vec::with_capacity(ny * nh);
     for gi in 0..gates.len() {
         let mut here = vec![none; ny * nh];
         for iy in 0..ny {
@@ -363,31 +378,43 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                         };
                     }
                 } else {
+                    // the predecessors in the order of the least time a join from them could
+                    // take (the chord at the fastest speed the drop to p1 can give: on a plane a
+                    // line that keeps going down the slope is nowhere lower than p1), so that
+                    // the quickest is found early and the rest cut off by the bound
+                    order.clear();
                     for (k, l) in labels[gi - 1].iter().enumerate() {
-                        if !l.t.is_finite() || l.t >= best.t {
+                        if !l.t.is_finite() {
                             continue;
                         }
                         let p0 = point(gi - 1, k / nh);
-                        // no join is quicker than the chord at the fastest speed the drop to
-                        // p1 can give (on a plane a line that keeps going down the slope is
-                        // nowhere lower than p1): such joins cannot beat the best found
-                        if let Some(fall) = plane_fall {
-                            let drop = fall * (p1[0] - p0[0]);
-                            let v_top = (l.v * l.v + 2.0 * skier.g * drop.max(0.0)).sqrt();
-                            let chord = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
-                            if l.t + chord / v_top.max(1e-9) >= best.t {
-                                continue;
+                        let bound = match plane_fall {
+                            Some(fall) => {
+                                let drop = fall * (p1[0] - p0[0]);
+                                let v_top = (l.v * l.v + 2.0 * skier.g * drop.max(0.0)).sqrt();
+                                let chord = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
+                                l.t + chord / v_top.max(1e-9)
                             }
+                            None => l.t,
+                        };
+                        order.push((bound, k));
+                    }
+                    // ties keep the predecessors' order (a stable sort), as a scan in order did
+                    order.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    for &(bound, k) in &order {
+                        if bound >= best.t {
+                            break;
                         }
-                        let h0 = heading(k % nh);
+                        let l = labels[gi - 1][k];
                         let at = Skiing {
-                            p: p0,
-                            h: h0,
+                            p: point(gi - 1, k / nh),
+                            h: heading(k % nh),
                             v: l.v,
                             t: l.t,
                         };
                         if let Some((e, _)) = skier.quickest_join(at, p1, h1) {
-                            if e.t < best.t {
+                            // the earlier predecessor wins a tie, as in a scan in order
+                            if e.t < best.t || (e.t == best.t && k < best.from) {
                                 *best = Label {
                                     t: e.t,
                                     v: e.v,

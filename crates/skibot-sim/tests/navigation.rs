@@ -401,3 +401,42 @@ fn a_robot_that_changes_edges_faster_has_no_slower_quickest_line() {
         assert!(t <= slow * 1.005, "slew {slew}: {t} vs {slow}");
     }
 }
+
+#[test]
+fn the_remembered_quickest_line_is_the_computed_one_and_follows_what_it_depends_on() {
+    let line = |toml: &str, seed: u64| {
+        let mut s = Scenario::from_toml(toml, "memo").unwrap();
+        s.seed = seed;
+        s.resolve();
+        let terrain = s.validate(Path::new("."), "test").unwrap();
+        (
+            skibot_sim::optimal::optimal_line(&s, &terrain),
+            skibot_sim::optimal::optimal_line_remembered(&s, &terrain),
+        )
+    };
+    // computed and remembered agree, on the first call and on a later seed of the same course
+    let (a, b) = line("", 1);
+    assert_eq!(a, b);
+    let (c, d) = line("", 2);
+    assert_eq!(c, d);
+    assert_eq!(a, c, "the seed's bumps do not move the line");
+    // another slope, another friction, another course: each computed anew
+    for toml in [
+        "[terrain]\nslope_deg = 9.0\n",
+        "[snow]\nfriction = 0.1\n",
+        "[course.generator]\ngates = 5\n",
+    ] {
+        let (e, f) = line(toml, 1);
+        assert_eq!(e, f, "{toml}");
+        assert_ne!(
+            e.as_ref().map(|o| o.time_s).ok(),
+            a.as_ref().map(|o| o.time_s).ok(),
+            "{toml}"
+        );
+    }
+    // a generated course follows the seed: so does its line
+    let (g1, _) = line("[course.generator]\ngates = 5\n", 1);
+    let (g2, h2) = line("[course.generator]\ngates = 5\n", 2);
+    assert_eq!(g2, h2);
+    assert_ne!(g1, g2);
+}
