@@ -43,7 +43,9 @@ fn plant(bencher: divan::Bencher) {
 }
 
 /// Building a run from a checked scenario: the terrain's bump grid is made by `validate`, so
-/// this is the robot, its controllers, navigation's turn-limit table and the schedule.
+/// this is the robot, its controllers, navigation's turn-limit table and the schedule; the
+/// quickest line is remembered from the first iteration on, as in a sweep of one course (see
+/// `quickest_line` for computing it).
 #[divan::bench(sample_count = 50)]
 fn new_run(bencher: divan::Bencher) {
     let s = Scenario::default();
@@ -59,4 +61,22 @@ fn new_run(bencher: divan::Bencher) {
 fn turn_limits(bencher: divan::Bencher) {
     let s = Scenario::default();
     bencher.bench_local(|| skibot_sim::optimal::turn_limits(&s, 25.0));
+}
+
+/// The quickest line through the default course (`skibot optimal`), computed afresh.
+#[divan::bench(sample_count = 20)]
+fn quickest_line(bencher: divan::Bencher) {
+    let s = Scenario::default();
+    let terrain = s
+        .validate(std::path::Path::new("."), "default")
+        .expect("default scenario is valid");
+    bencher.bench_local(|| skibot_sim::optimal::optimal_line(&s, &terrain).map(|o| o.time_s));
+}
+
+/// Checking the default scenario and building its terrain (the bump grid: Perlin octaves
+/// spread over the slope's grid).
+#[divan::bench(sample_count = 20)]
+fn validate(bencher: divan::Bencher) {
+    let s = Scenario::default();
+    bencher.bench_local(|| s.validate(std::path::Path::new("."), "default").is_ok());
 }
