@@ -53,12 +53,13 @@ pub struct DetectorParams {
     /// Scale on the measured width (1.0).
     pub width_correction: f64,
     /// How a pixel's share `k` of the chromaticity contrast tells the part `f` of it a panel
-    /// covers (0.3): `k = f / (f + (1 - f) r^e)`, `r` the background's brightness over the
+    /// covers (0.4): `k = f / (f + (1 - f) r^e)`, `r` the background's brightness over the
     /// panel's; the edges are where `f` crosses a half. A pixel half covered by a dark panel
     /// on bright snow shows less than half the panel's chromaticity, the snow's light diluting
-    /// its colour: `e = 1` where the colours mix in linear light, `e = 0` takes `f = k`. 0.3 is
-    /// the best of 0.2-1 on the tuning vision set (path traced, denoised, JPEG, which keeps
-    /// colour at half resolution in gamma-encoded values; docs/vision-set.md).
+    /// its colour: `e = 1` where the colours mix in linear light, `e = 0` takes `f = k`. 0.4
+    /// (with `yaw_deg` 20) is the best of 0.2-0.7 against 10-30 degrees on the tuning vision set
+    /// (path traced, denoised, JPEG, which keeps colour at half resolution in gamma-encoded
+    /// values; docs/vision-set.md).
     pub edge_mix_exponent: f64,
     /// How far a fence's poles stand above its panel, m (0.7): the detector looks for them
     /// there.
@@ -77,8 +78,11 @@ pub struct DetectorParams {
     /// from its azimuth (`fence[0] / fence[1]` times the cosine of the azimuth, at least 0.2)
     /// within this range (0.5, 2.0): a post or a box seen end on is not a fence.
     pub refined_aspect: [f64; 2],
-    /// How far a fence may turn from facing straight uphill, deg (10): weighs the distance
-    /// from its width against the distance from its height, which the turn does not change.
+    /// How far a fence may turn from facing straight uphill, deg (20): weighs the distance
+    /// from its width against the distance from its height, which the turn does not change
+    /// (the width's error also takes in what else moves its side edges, the poles beside
+    /// them: the Blender tuning set's fences turn by up to 8 degrees, and 20 weighs its widths
+    /// best, with `edge_mix_exponent`).
     pub yaw_deg: f64,
 }
 
@@ -95,12 +99,12 @@ impl Default for DetectorParams {
             contrast_noise_factor: 2.0,
             fence: [0.6, 0.4],
             width_correction: 1.0,
-            edge_mix_exponent: 0.3,
+            edge_mix_exponent: 0.4,
             pole_above_m: 0.7,
             pole_min_contrast: 0.02,
             pole_contrast_distance_m: 10.0,
             refined_aspect: [0.5, 2.0],
-            yaw_deg: 10.0,
+            yaw_deg: 20.0,
         }
     }
 }

@@ -333,6 +333,9 @@ pub struct SetReport {
     /// Median relative distance error within 15 m, and its median signed value (positive: too
     /// far).
     pub distance_error_median: [f64; 2],
+    /// Median relative distance error by distance band `[0-5, 5-10, 10-15]` m (`NaN` where a
+    /// band has no detection).
+    pub distance_error_median_by_band: [f64; 3],
     /// Detection rate of the fences fully in view, unoccluded, by distance band
     /// `[0-5, 5-10, 10-15, 15-20]` m.
     pub detection_rate_by_band: [f64; 4],
@@ -387,6 +390,7 @@ pub struct SetScorer {
     bearing_err: Vec<f64>,
     dist_err: Vec<f64>,
     dist_signed: Vec<f64>,
+    dist_err_band: [Vec<f64>; 3],
     band_seen: [(usize, usize); 4],
     lights: Vec<(String, usize, usize)>,
 }
@@ -431,6 +435,7 @@ impl SetScorer {
                         .push((o.bearing - bearing).abs().to_degrees());
                     self.dist_err.push((o.distance - d).abs() / d);
                     self.dist_signed.push((o.distance - d) / d);
+                    self.dist_err_band[band.min(2)].push((o.distance - d).abs() / d);
                 }
             } else if d <= 15.0 {
                 self.misses.push(Miss {
@@ -477,6 +482,9 @@ impl SetScorer {
                 median(&mut self.dist_err.clone()),
                 median(&mut self.dist_signed.clone()),
             ],
+            distance_error_median_by_band: std::array::from_fn(|b| {
+                median(&mut self.dist_err_band[b].clone())
+            }),
             detection_rate_by_band: self.band_seen.map(|(v, f)| f as f64 / v.max(1) as f64),
             detection_rate_by_light: self
                 .lights
@@ -633,5 +641,11 @@ mod tests {
         assert_eq!(r.false_detections.len(), 1);
         assert!((r.false_per_frame - 1.0).abs() < 1e-12);
         assert!((r.distance_error_median[0] - 0.05).abs() < 1e-12);
+        // the one found, 8 m off, in the 5-10 m band; the other bands have none
+        let b = r.distance_error_median_by_band;
+        assert!(
+            (b[1] - 0.05).abs() < 1e-12 && b[0].is_nan() && b[2].is_nan(),
+            "{b:?}"
+        );
     }
 }
