@@ -84,8 +84,13 @@ pub struct NavParams {
     /// speed), the passing point moves toward the fence, by steps, down to this.
     pub min_line_clearance_m: f64,
     /// `planned`: the line's curvature is fed forward from the pose predicted this far ahead, s
-    /// (0.6: about the lower level's lag from a new curvature command to the ski's turn).
+    /// (0.25) ...
     pub preview_s: f64,
+    /// ... plus this many times the time the lower level's slew rate takes to the deepest
+    /// edging the margins allow now (1: the lag of an edge change; 0.25 + 0.35 = 0.6 s at
+    /// navigation's deepest edging of 10 degrees, shorter at speed, where the margins narrow:
+    /// about 0.36 s at 8 m/s on 10 degrees). Chosen on tuning seeds (docs/robustness.md).
+    pub preview_edge_change: f64,
     /// `planned`: the robot returns onto the line over the distance it travels in this time, s
     /// (1.0).
     pub lookahead_s: f64,
@@ -123,7 +128,8 @@ impl Default for NavParams {
             max_edging_deg: 10.0,
             line_clearance_m: 0.5,
             min_line_clearance_m: 0.35,
-            preview_s: 0.6,
+            preview_s: 0.25,
+            preview_edge_change: 1.0,
             lookahead_s: 1.0,
             lookahead_min_m: 3.0,
             heading_search_step_deg: 3.0,
@@ -202,6 +208,12 @@ impl NavParams {
         );
         c.within(&format!("{prefix}.preview_s"), self.preview_s, 0.0, 5.0);
         c.within(
+            &format!("{prefix}.preview_edge_change"),
+            self.preview_edge_change,
+            0.0,
+            10.0,
+        );
+        c.within(
             &format!("{prefix}.lookahead_s"),
             self.lookahead_s,
             0.0,
@@ -245,12 +257,14 @@ impl NavParams {
 /// holds at each speed: the carving ski at the deepest edging navigation asks for that the
 /// lower level's margins reachable from upright allow, and the edges' grip). Built once, before a
 /// run; navigation plans each gate's line with the turns of the speed it will have there, and the
-/// quickest-line yardstick and the feasibility test use the same table.
+/// quickest-line yardstick uses the same table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TurnLimits {
     step: f64,
     kappa: Vec<f64>,
     max: f64,
+    /// How fast the lower level changes the inclination, rad/s.
+    slew_rate: f64,
 }
 
 impl TurnLimits {
@@ -264,7 +278,29 @@ impl TurnLimits {
         let n = (v_max.max(0.0) / step).ceil().min(1e5) as usize + 2;
         let kappa: Vec<f64> = (0..n).map(|i| limit(i as f64 * step).max(0.0)).collect();
         let max = kappa.iter().copied().fold(0.0, f64::max);
-        Self { step, kappa, max }
+        Self {
+            step,
+            kappa,
+            max,
+            slew_rate: Self::SLEW_RATE,
+        }
+    }
+
+    /// The lower level's inclination slew rate these limits assume until told
+    /// ([`TurnLimits::with_slew_rate`]), rad/s.
+    pub const SLEW_RATE: f64 = 0.5;
+
+    /// The same limits with the lower level changing the inclination at `rate` rad/s.
+    pub fn with_slew_rate(mut self, rate: f64) -> Self {
+        if rate.is_finite() && rate > 0.0 {
+            self.slew_rate = rate;
+        }
+        self
+    }
+
+    /// How fast the lower level changes the inclination, rad/s.
+    pub fn slew_rate(&self) -> f64 {
+        self.slew_rate
     }
 
     /// The same curvature at every speed (for tests and a robot with no speed limit on its
@@ -710,7 +746,7 @@ impl Navigator {
             }
         }
         // the pose the robot will have when a new command takes effect
-        let tau = self.p.preview_s;
+        let tau = self.preview(up);
         let turn = up.curvature * v * tau;
         let mid = self.phi + 0.5 * turn;
         let p0 = [self.x + v * tau * mid.cos(), self.y + v * tau * mid.sin()];
@@ -720,7 +756,7 @@ impl Navigator {
         self.line.push(prev);
         match cur {
             Some(ci) => {
-                let kmax = self.line_limits(up, v, p0, ci, next);
+                let kmax = self.line_limits(up, v, ci, next);
                 // the clearance: line_clearance_m, narrowed by steps toward
                 // min_line_clearance_m while the line would be tighter than the robot turns
                 let widest = match self.aim_clearance {
@@ -769,16 +805,10 @@ impl Navigator {
 
     /// `planned`: the curvature the robot holds on the way to gate `ci`'s passing point and
     /// after it: what its margins allow now (the tighter way), and, with `plan_at_gate_speed`,
-    /// no more than its turn limits at the speed it will have at the passing point and at the
-    /// next (its speed `v` now, gaining its measured acceleration over the distance from `p0`).
-    fn line_limits(
-        &self,
-        up: &LowerState,
-        v: f64,
-        p0: [f64; 2],
-        ci: usize,
-        next: Option<usize>,
-    ) -> [f64; 2] {
+    /// no more than its turn limits at the speeds it will have over each stretch (now and at
+    /// the passing point; there and at the next), its speed `v` now gaining its measured
+    /// acceleration over the distance from where it is.
+    fn line_limits(&self, up: &LowerState, v: f64, ci: usize, next: Option<usize>) -> [f64; 2] {
         let now = self
             .max_curvature(up, 1.0)
             .min(self.max_curvature(up, -1.0))
@@ -787,7 +817,8 @@ impl Navigator {
             return [now; 2];
         }
         let g = &self.landmarks[ci];
-        let d0 = (g.x - p0[0]).hypot(g.y - p0[1]);
+        // from where the robot is (not the preview's pose, which may be past the gate)
+        let d0 = (g.x - self.x).max(0.0).hypot(g.y - self.y);
         let d1 = match next {
             Some(ni) => {
                 let n = &self.landmarks[ni];
@@ -797,10 +828,24 @@ impl Navigator {
         };
         let speed = |d: f64| (v * v + 2.0 * self.acceleration * d).max(0.0).sqrt();
         let (v0, v1) = (speed(d0), speed(d1));
-        [
-            now.min(self.limits.at(v.max(v0))).max(1e-6),
-            now.min(self.limits.at(v0.max(v1))).max(1e-6),
-        ]
+        // the tighter end of each stretch (the table need not fall with speed everywhere)
+        let (k, k0, k1) = (self.limits.at(v), self.limits.at(v0), self.limits.at(v1));
+        [now.min(k.min(k0)).max(1e-6), now.min(k0.min(k1)).max(1e-6)]
+    }
+
+    /// `planned`: how far ahead the line's curvature is fed forward, s: `preview_s`, and
+    /// `preview_edge_change` times the time the lower level's slew rate takes to the deepest
+    /// edging it may use now (`max_edging_deg`, or less where the margins on either side are
+    /// narrower).
+    fn preview(&self, up: &LowerState) -> f64 {
+        let edge = self
+            .p
+            .max_edging_deg
+            .to_radians()
+            .min(up.margin[1])
+            .min(-up.margin[0])
+            .max(0.0);
+        self.p.preview_s + self.p.preview_edge_change * edge / self.limits.slew_rate()
     }
 
     /// The dead-reckoned pose `[x, y, heading]`.
@@ -939,7 +984,9 @@ impl Navigator {
             Some((v_last, t_last)) if gps_speed != v_last && t > t_last => {
                 let a = (gps_speed - v_last) / (t - t_last);
                 let f = ((t - t_last) / self.p.acceleration_filter_s).min(1.0);
-                self.acceleration += f * (a - self.acceleration);
+                if a.is_finite() {
+                    self.acceleration += f * (a - self.acceleration);
+                }
                 self.gps_last = Some((gps_speed, t));
             }
             None => self.gps_last = Some((gps_speed, t)),
@@ -1241,20 +1288,45 @@ mod last_gate_tests {
         let now = n.max_curvature(&up, 1.0).min(n.max_curvature(&up, -1.0));
         assert!(now > 0.1, "the margins allow more than the table: {now}");
         // at 4 m/s with no acceleration, the table's 10 m turns all the way
-        assert_eq!(n.line_limits(&up, 4.0, [0.0, 0.0], 0, None), [0.1; 2]);
+        assert_eq!(n.line_limits(&up, 4.0, 0, None), [0.1; 2]);
         // gaining 1 m/s^2 over the 12 m to the gate, it arrives at 6.3 m/s: 50 m turns
         n.acceleration = 1.0;
-        assert_eq!(n.line_limits(&up, 4.0, [0.0, 0.0], 0, None), [0.02; 2]);
+        assert_eq!(n.line_limits(&up, 4.0, 0, None), [0.02; 2]);
         // from 4 m before it, 4.9 m/s at the gate: the table between its two values there
-        let k = n.line_limits(&up, 4.0, [8.0, 1.5], 0, None);
+        (n.x, n.y) = (8.0, 1.5);
+        let k = n.line_limits(&up, 4.0, 0, None);
+        (n.x, n.y) = (0.0, 0.0);
         assert!(k[0] < 0.1 && k[0] > 0.02, "{k:?}");
         // slowing down, the speed now bounds it
         n.acceleration = -1.0;
-        assert_eq!(n.line_limits(&up, 4.0, [0.0, 0.0], 0, None), [0.1; 2]);
+        assert_eq!(n.line_limits(&up, 4.0, 0, None), [0.1; 2]);
         // and without the option, only the margins now count
         n.acceleration = 1.0;
         n.p.plan_at_gate_speed = false;
-        assert_eq!(n.line_limits(&up, 4.0, [0.0, 0.0], 0, None), [now; 2]);
+        assert_eq!(n.line_limits(&up, 4.0, 0, None), [now; 2]);
+    }
+
+    #[test]
+    fn the_preview_is_the_lag_of_an_edge_change_at_the_margins_now() {
+        let mut n = navigator([0.0, 0.0], 20.0);
+        n.limits = TurnLimits::constant(0.1).with_slew_rate(0.5);
+        let at = |n: &Navigator, m: [f64; 2]| {
+            n.preview(&LowerState {
+                margin: m,
+                ..Default::default()
+            })
+        };
+        // wide margins: the deepest edging navigation asks for, 10 degrees at 0.5 rad/s
+        let full = 0.25 + 10f64.to_radians() / 0.5;
+        assert!((at(&n, [-0.5, 0.5]) - full).abs() < 1e-12);
+        // narrow ones at speed, the narrower side: 0.05 rad
+        assert!((at(&n, [-0.05, 0.3]) - 0.35).abs() < 1e-12);
+        assert!((at(&n, [-0.3, 0.05]) - 0.35).abs() < 1e-12);
+        // a band that leaves upright out: no edge change to wait for
+        assert!((at(&n, [0.1, 0.3]) - 0.25).abs() < 1e-12);
+        // a quicker lower level, a shorter lag
+        n.limits = TurnLimits::constant(0.1).with_slew_rate(1.0);
+        assert!((at(&n, [-0.5, 0.5]) - (0.25 + 10f64.to_radians())).abs() < 1e-12);
     }
 
     #[test]

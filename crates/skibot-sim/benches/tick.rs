@@ -52,7 +52,9 @@ fn new_run(bencher: divan::Bencher) {
     let terrain = s
         .validate(std::path::Path::new("."), "default")
         .expect("default scenario is valid");
-    bencher.bench_local(|| Simulation::new(&s, terrain.clone()));
+    bencher
+        .with_inputs(|| terrain.clone())
+        .bench_local_values(|t| Simulation::new(&s, t));
 }
 
 /// Navigation's table of the robot's tightest turn against speed (0-25 m/s), from the

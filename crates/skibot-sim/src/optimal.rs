@@ -27,8 +27,9 @@ use crate::Scenario;
 /// model (the design, as its controllers know it): the carving radius at the deepest edging
 /// navigation asks for that the lower level's margins reachable from upright allow at that speed
 /// (eq. 16, the torso at its static optimum), and the edges' grip,
-/// `contact.lateral_friction` times the load. Navigation plans with it, the quickest line and
-/// the feasibility test are bounded by it.
+/// `contact.lateral_friction` times the load; and the lower level's inclination slew rate.
+/// Navigation plans with it and the quickest line is bounded by it (the feasibility test works
+/// out the same limits per pair of gates, with the grip on that pair's slope).
 pub fn turn_limits(s: &Scenario, v_max: f64) -> TurnLimits {
     let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
     let c = LowLevelController::new(&model, &s.control, 1.0 / s.rates.control_hz);
@@ -50,6 +51,7 @@ pub fn turn_limits(s: &Scenario, v_max: f64) -> TurnLimits {
         };
         carve.min(grip)
     })
+    .with_slew_rate(s.control.inclination_slew_rate)
 }
 
 /// One point of the quickest line.
@@ -402,7 +404,9 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                     // ties keep the predecessors' order (a stable sort), as a scan in order did
                     order.sort_by(|a, b| a.0.total_cmp(&b.0));
                     for &(bound, k) in &order {
-                        if bound >= best.t {
+                        // (an equal bound may still tie the best, and a tie goes to the
+                        // earlier predecessor)
+                        if bound > best.t {
                             break;
                         }
                         let l = labels[gi - 1][k];

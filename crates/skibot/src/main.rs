@@ -497,6 +497,35 @@ fn with_scene<R>(
 }
 
 /// `export gltf DIR`: the run as binary glTF.
+/// The course's feasibility for the scenario's robot (`scenario check`): the verdict, why not,
+/// and each pair of gates with the speed, the radius its line needs and the robot's.
+fn print_feasibility(s: &Scenario, terrain: &skibot_world::Terrain) {
+    let Some(f) = skibot_sim::feasibility::assess(s, terrain) else {
+        println!("course: no gates");
+        return;
+    };
+    if f.feasible {
+        println!("course: feasible for this robot");
+    } else {
+        println!("course: not feasible for this robot: {}", f.reason);
+    }
+    println!(
+        "gate  speed (m/s)  line needs (m)  robot turns (m)  limit     edge change (m)  feasible"
+    );
+    for p in &f.pairs {
+        println!(
+            "{:>4}  {:>11.1}  {:>14.1}  {:>15.1}  {:<8}  {:>15.1}  {}",
+            p.gate,
+            p.speed_mps,
+            p.needed_radius_m,
+            p.robot_radius_m,
+            format!("{:?}", p.limit).to_lowercase(),
+            p.edge_change_m,
+            if p.feasible { "yes" } else { "no" }
+        );
+    }
+}
+
 fn export_gltf(dir: &Path, out: Option<&Path>) -> Result<std::result::Result<(), Invalid>> {
     let path = dir.join("scenario.toml");
     let s = match Scenario::read(&path) {
@@ -1438,7 +1467,10 @@ fn main() -> ExitCode {
                 // the same lifecycle as `run`: what is valid here runs there
                 Ok(load(Some(&scenario)).and_then(|(s, dir, name)| {
                     s.prepare(&dir, &name)
-                        .map(|_| println!("{name}: valid"))
+                        .map(|p| {
+                            println!("{name}: valid");
+                            print_feasibility(&p.scenario, &p.terrain);
+                        })
                         .map_err(|e| report(&e))
                 }))
             }
