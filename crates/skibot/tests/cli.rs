@@ -223,12 +223,19 @@ fn the_printed_default_is_complete_and_valid() {
     // the check says whether this robot can ski the course, and each pair's turns
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("course: feasible for this robot"), "{out}");
-    assert_eq!(out.lines().filter(|l| l.ends_with(" yes")).count(), 4, "{out}");
+    assert_eq!(
+        out.lines().filter(|l| l.ends_with(" yes")).count(),
+        4,
+        "{out}"
+    );
     std::fs::write(d.join("steep.toml"), "[terrain]\nslope_deg = 15.0\n").unwrap();
     let o = skibot(&["scenario", "check", d.join("steep.toml").to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(out.contains("course: not feasible for this robot: gate "), "{out}");
+    assert!(
+        out.contains("course: not feasible for this robot: gate "),
+        "{out}"
+    );
     assert!(out.lines().any(|l| l.ends_with(" no")), "{out}");
 }
 
