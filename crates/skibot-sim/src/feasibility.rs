@@ -138,11 +138,7 @@ impl<'a> Assessor<'a> {
         let controller = LowLevelController::new(&model, &s.control, 1.0 / s.rates.control_hz);
         let k_drag = 0.5 * s.snow.air_density_kgm3 * s.snow.drag_area_m2 / model.body.total_mass;
         let lc = s.navigation.stance_height_m;
-        let max_edge = s
-            .navigation
-            .max_edging_deg
-            .to_radians()
-            .min(model.max_inclination(lc));
+        let max_edge = crate::optimal::deepest_edging(s, &model);
         Self {
             s,
             terrain,

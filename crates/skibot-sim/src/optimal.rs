@@ -23,6 +23,15 @@ use skibot_world::Terrain;
 
 use crate::Scenario;
 
+/// The deepest edging navigation asks for, rad: `navigation.max_edging_deg`, or less where the
+/// legs at navigation's stance height reach less.
+pub(crate) fn deepest_edging(s: &Scenario, model: &RobotModel) -> f64 {
+    s.navigation
+        .max_edging_deg
+        .to_radians()
+        .min(model.max_inclination(s.navigation.stance_height_m))
+}
+
 /// The scenario's robot's tightest turn against its speed from 0 to `v_max` m/s, from its own
 /// model (the design, as its controllers know it): the carving radius at the deepest edging
 /// navigation asks for that the lower level's margins reachable from upright allow at that speed
@@ -34,11 +43,7 @@ pub fn turn_limits(s: &Scenario, v_max: f64) -> TurnLimits {
     let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
     let c = LowLevelController::new(&model, &s.control, 1.0 / s.rates.control_hz);
     let lc = s.navigation.stance_height_m;
-    let max_edge = s
-        .navigation
-        .max_edging_deg
-        .to_radians()
-        .min(model.max_inclination(lc));
+    let max_edge = deepest_edging(s, &model);
     let g = s.snow.gravity_mps2;
     TurnLimits::tabulate(v_max, 0.25, |v| {
         let m = c.margins_at(v, 0.0, lc, 0.0);
@@ -323,11 +328,7 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
         mu: s.snow.friction,
         drag: 0.5 * s.snow.air_density_kgm3 * s.snow.drag_area_m2 / model.body.total_mass,
         slew: s.control.inclination_slew_rate.max(1e-6),
-        max_edge: s
-            .navigation
-            .max_edging_deg
-            .to_radians()
-            .min(model.max_inclination(s.navigation.stance_height_m)),
+        max_edge: deepest_edging(s, &model),
     };
     let c = &s.course;
     // the height lost per metre down the fall line, on a plane slope (for the pruning below)
