@@ -311,6 +311,9 @@ enum VisionCommand {
         /// any renderer or camera), with the scenario's detector.
         #[arg(long, value_name = "DIR")]
         images: Option<PathBuf>,
+        /// Override a scenario value (repeatable), e.g. `--set detector.yaw_deg=15`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
     },
     /// Write an image set from skibot's own renderer in the layout `vision eval --images` reads
     /// (DIR/truth.json and the frames as PNG).
@@ -1255,8 +1258,9 @@ fn main() -> ExitCode {
             VisionCommand::Eval {
                 scenario,
                 images: Some(set_dir),
+                sets,
                 ..
-            } => match prepared(scenario.as_deref(), None, &[], None) {
+            } => match prepared(scenario.as_deref(), None, &sets, None) {
                 // validated as a run's scenario is, though only its camera and detector are used
                 Ok((s, _, _, _)) => eval_set(&s, &set_dir),
                 Err(e) => Ok(Err(e)),
@@ -1300,12 +1304,13 @@ fn main() -> ExitCode {
                 frames,
                 seed,
                 images: None,
+                sets,
             } => (|| {
-                let (s, _, _, terrain) = match prepared(scenario.as_deref(), None, &[], Some(seed))
-                {
-                    Ok(v) => v,
-                    Err(e) => return Ok(Err(e)),
-                };
+                let (s, _, _, terrain) =
+                    match prepared(scenario.as_deref(), None, &sets, Some(seed)) {
+                        Ok(v) => v,
+                        Err(e) => return Ok(Err(e)),
+                    };
                 let ground = vision_ground(&s, &terrain);
                 let r = skibot_vision::eval::evaluate(
                     &s.camera,

@@ -1510,4 +1510,27 @@ fn vision_commands_refuse_an_invalid_scenario_by_name() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("camera.pitch_deg"), "{err}");
+    // and so is an override of the eval's scenario, which the eval then uses
+    let o = skibot(&[
+        "vision",
+        "eval",
+        "--images",
+        &set,
+        "--set",
+        "detector.refined_aspect=[2.0, 0.5]",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("detector.refined_aspect"), "{err}");
+    let score = |extra: &[&str]| {
+        let mut args = vec!["vision", "eval", "--images", &set];
+        args.extend_from_slice(extra);
+        let o = skibot(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        r["detected_within_15m"].as_u64().unwrap()
+    };
+    // no fence has that much contrast: none found
+    assert!(score(&[]) > 0);
+    assert_eq!(score(&["--set", "detector.levels=[0.99]"]), 0);
 }
