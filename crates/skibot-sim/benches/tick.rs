@@ -7,11 +7,17 @@ fn main() {
     divan::main();
 }
 
-fn sim() -> Simulation {
+/// The default scenario, checked, and the terrain its check builds.
+fn default_scenario() -> (Scenario, skibot_world::Terrain) {
     let s = Scenario::default();
     let terrain = s
         .validate(std::path::Path::new("."), "default")
         .expect("default scenario is valid");
+    (s, terrain)
+}
+
+fn sim() -> Simulation {
+    let (s, terrain) = default_scenario();
     let mut sim = Simulation::new(&s, terrain);
     // past the start, into the turns
     for _ in 0..2000 {
@@ -48,10 +54,7 @@ fn plant(bencher: divan::Bencher) {
 /// `quickest_line` for computing it).
 #[divan::bench(sample_count = 50)]
 fn new_run(bencher: divan::Bencher) {
-    let s = Scenario::default();
-    let terrain = s
-        .validate(std::path::Path::new("."), "default")
-        .expect("default scenario is valid");
+    let (s, terrain) = default_scenario();
     bencher
         .with_inputs(|| terrain.clone())
         .bench_local_values(|t| Simulation::new(&s, t));
@@ -68,10 +71,7 @@ fn turn_limits(bencher: divan::Bencher) {
 /// The quickest line through the default course (`skibot optimal`), computed afresh.
 #[divan::bench(sample_count = 20)]
 fn quickest_line(bencher: divan::Bencher) {
-    let s = Scenario::default();
-    let terrain = s
-        .validate(std::path::Path::new("."), "default")
-        .expect("default scenario is valid");
+    let (s, terrain) = default_scenario();
     bencher.bench_local(|| skibot_sim::optimal::optimal_line(&s, &terrain).map(|o| o.time_s));
 }
 
