@@ -60,12 +60,14 @@ fn new_run(bencher: divan::Bencher) {
         .bench_local_values(|t| Simulation::new(&s, t));
 }
 
-/// Navigation's table of the robot's tightest turn against speed (0-25 m/s), from the
+/// The table of the robot's tightest turn against speed (to `TURN_LIMITS_MAX_MPS`), from the
 /// controller's margins.
 #[divan::bench(sample_count = 50)]
 fn turn_limits(bencher: divan::Bencher) {
     let s = Scenario::default();
-    bencher.bench_local(|| skibot_sim::optimal::turn_limits(&s, 25.0));
+    bencher.bench_local(|| {
+        skibot_sim::optimal::turn_limits(&s, skibot_sim::optimal::TURN_LIMITS_MAX_MPS)
+    });
 }
 
 /// The quickest line through the default course (`skibot optimal`), computed afresh.

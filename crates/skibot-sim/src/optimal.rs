@@ -23,6 +23,10 @@ use skibot_world::Terrain;
 
 use crate::Scenario;
 
+/// The fastest speed the robot's turn-limit table reaches, m/s (beyond it, its last entry), for
+/// navigation and the quickest line alike.
+pub const TURN_LIMITS_MAX_MPS: f64 = 40.0;
+
 /// The deepest edging navigation asks for, rad: `navigation.max_edging_deg`, or less where the
 /// legs at navigation's stance height reach less.
 pub(crate) fn deepest_edging(s: &Scenario, model: &RobotModel) -> f64 {
@@ -103,7 +107,6 @@ struct Skier<'a> {
     g: f64,
     mu: f64,
     drag: f64,
-    slew: f64,
     max_edge: f64,
 }
 
@@ -230,7 +233,7 @@ impl Skier<'_> {
                 // at the speed reached by the junction (bounded by the start's and the
                 // slope's gain over the first arc, friction and drag left out)
                 let v1 = (at.v * at.v + 2.0 * self.g * fall * b.len1).sqrt();
-                stretch * v1 * self.max_edge.min(1.0) / self.slew
+                stretch * v1 * self.max_edge.min(1.0) / self.limits.slew_rate()
             } else {
                 0.0
             };
@@ -319,7 +322,7 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
         return Err(OptimalError::NoGates);
     }
     let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
-    let limits = turn_limits(s, 40.0);
+    let limits = turn_limits(s, TURN_LIMITS_MAX_MPS);
     let o = &s.optimal;
     let skier = Skier {
         terrain,
@@ -327,7 +330,6 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
         g: s.snow.gravity_mps2,
         mu: s.snow.friction,
         drag: 0.5 * s.snow.air_density_kgm3 * s.snow.drag_area_m2 / model.body.total_mass,
-        slew: s.control.inclination_slew_rate.max(1e-6),
         max_edge: deepest_edging(s, &model),
     };
     let c = &s.course;

@@ -95,9 +95,6 @@ impl skibot_msgs::Block for Box<dyn UpperLevel> {
     }
 }
 
-/// The fastest speed navigation's turn-limit table reaches, m/s (beyond it, its last entry).
-const NAV_TURN_LIMITS_MPS: f64 = 25.0;
-
 /// The upper level in this process.
 #[derive(Debug, Clone)]
 pub struct LocalUpper {
@@ -124,7 +121,7 @@ impl LocalUpper {
                 c.start_heading_deg.to_radians(),
                 c.flip_sides,
                 s.perception.range_m,
-                crate::optimal::turn_limits(s, NAV_TURN_LIMITS_MPS),
+                crate::optimal::turn_limits(s, crate::optimal::TURN_LIMITS_MAX_MPS),
             ),
         }
     }
