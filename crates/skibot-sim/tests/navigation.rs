@@ -428,11 +428,8 @@ fn the_remembered_quickest_line_is_the_computed_one_and_follows_what_it_depends_
     ] {
         let (e, f) = line(toml, 1);
         assert_eq!(e, f, "{toml}");
-        assert_ne!(
-            e.as_ref().map(|o| o.time_s).ok(),
-            a.as_ref().map(|o| o.time_s).ok(),
-            "{toml}"
-        );
+        let (te, ta) = (e.expect(toml).time_s, a.clone().expect("default").time_s);
+        assert_ne!(te, ta, "{toml}");
     }
     // a generated course follows the seed: so does its line
     let (g1, _) = line("[course.generator]\ngates = 5\n", 1);
