@@ -553,6 +553,69 @@ impl LowLevelController {
         c.inclination_margins(lc, target)
     }
 
+    /// How long this controller takes to carry `measure(theta)` through an edge change from
+    /// `from` to `to` rad, s: the reference moving at the slew rate, followed by the decision
+    /// control's PD law (stage 3 of [`LowLevelController::step`]: its rate shaping, jerk limit
+    /// and `max_inclination_accel`, without the ZMP's acceleration bounds), the inclination taken
+    /// as the double integral of the acceleration it commands. Given as the duration of the
+    /// linear ramp that rises as the measure does over the middle of the change: the time from
+    /// 10 % to 90 % of it, over 0.8. For the inclination itself (`measure` the identity) and an
+    /// instant PD law it is the slew rate's time; the law's own lag lengthens it, most for small
+    /// changes. With the ski's curvature as the measure (eq. 1, nearly all of it within a few
+    /// degrees of edging) it is how long the path's curvature takes to change.
+    pub fn edge_change_s(&self, from: f64, to: f64, measure: impl Fn(f64) -> f64) -> f64 {
+        let p = &self.p;
+        let dt = self.dt;
+        let (m0, m1) = (measure(from), measure(to));
+        if (to - from).abs() < 1e-9 || (m1 - m0).abs() < 1e-12 || dt <= 0.0 {
+            return 0.0;
+        }
+        let dir = (to - from).signum();
+        let change = (to - from).abs();
+        let slew = p.inclination_slew_rate * dt;
+        let brake = bound(
+            p.brake_fraction * p.max_inclination_accel,
+            0.5,
+            p.max_inclination_accel,
+        );
+        let dj = p.max_inclination_jerk * dt;
+        // the change's progress, from 0 to `change`, and what the measure has covered of its own
+        let (mut reference, mut th, mut rate, mut acc) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let covered = |th: f64| (measure(from + dir * th) - m0) / (m1 - m0);
+        let (mut t10, mut t90) = (None, None);
+        // ten times the slew rate's time and ten seconds more bound the wait
+        let steps = ((10.0 * change / slew.max(1e-12)) + 10.0 / dt).min(1e7) as usize;
+        for i in 1..=steps {
+            reference = (reference + slew).min(change);
+            let err = reference - th;
+            let rate_des = err.signum()
+                * (p.kp_inclination / p.kd_inclination.max(1e-9) * err.abs())
+                    .min((2.0 * brake * err.abs()).sqrt());
+            let pd = p.kd_inclination * (rate_des - rate);
+            acc = bound(
+                bound(pd, acc - dj, acc + dj),
+                -p.max_inclination_accel,
+                p.max_inclination_accel,
+            );
+            rate += acc * dt;
+            th += rate * dt;
+            let t = i as f64 * dt;
+            let c = covered(th);
+            if t10.is_none() && c >= 0.1 {
+                t10 = Some(t);
+            }
+            if c >= 0.9 {
+                t90 = Some(t);
+                break;
+            }
+        }
+        match (t10, t90) {
+            (Some(a), Some(b)) => (b - a) / 0.8,
+            // a law that never gets there (no gain): as long as it was watched
+            _ => steps as f64 * dt,
+        }
+    }
+
     /// Inclination margins: the interval of `theta` whose static ZMP (in a steady turn at that
     /// inclination) stays within the margin fraction of `b_sr`, within the legs' reach. At speed
     /// the feasible inclinations can split into a band around upright and bands of carving
@@ -1017,6 +1080,47 @@ mod tests {
             &MotorParams::default(),
         );
         LowLevelController::new(&m, &p, 1e-3)
+    }
+
+    #[test]
+    fn an_edge_change_takes_the_slew_rates_time_and_the_pd_laws_lag() {
+        let p = ControlParams::default();
+        let slew = p.inclination_slew_rate;
+        let same = |x: f64| x;
+        // a stiff law follows the reference: the slew rate's time
+        let stiff = controller(ControlParams {
+            kp_inclination: 4e4,
+            kd_inclination: 400.0,
+            max_inclination_jerk: 1e7,
+            max_inclination_accel: 1e4,
+            ..p.clone()
+        });
+        for change in [0.05, 0.15, 0.35] {
+            let t = stiff.edge_change_s(-0.5 * change, 0.5 * change, same);
+            assert!(
+                (t - change / slew).abs() < 0.05 * change / slew,
+                "{change}: {t}"
+            );
+        }
+        // the default law lags: a small change (at speed, the margins narrow) takes much longer
+        // than the slew rate's time, a large one relatively less
+        let c = controller(p.clone());
+        let small = c.edge_change_s(-0.06, 0.06, same);
+        let large = c.edge_change_s(-0.175, 0.175, same);
+        let lag = p.kd_inclination / p.kp_inclination;
+        assert!(small > 0.12 / slew + 0.5 * lag, "{small}");
+        assert!(
+            large > 0.35 / slew && large < 0.35 / slew + 2.0 * lag,
+            "{large}"
+        );
+        assert!(small / (0.12 / slew) > large / (0.35 / slew));
+        assert_eq!(c.edge_change_s(0.1, 0.1, same), 0.0);
+        assert_eq!(c.edge_change_s(0.06, -0.06, same), small);
+        // a measure that saturates within the change (the ski's curvature, eq. 1) changes over
+        // the middle of it, faster than the inclination
+        let ski = &c.model.ski;
+        let kappa = |th: f64| ski.curvature(th);
+        assert!(c.edge_change_s(-0.175, 0.175, kappa) < 0.8 * large);
     }
 
     #[test]

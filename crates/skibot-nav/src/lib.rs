@@ -107,6 +107,12 @@ pub struct NavParams {
     pub plan_at_gate_speed: bool,
     /// Time constant of the acceleration measured from the GPS speed, s (2).
     pub acceleration_filter_s: f64,
+    /// `planned`: the edge change between a line's opposite arcs is laid into the line as a
+    /// straight this many times half the length the path's curvature takes to change sides at
+    /// the speed the robot has there (1: as long as the robot's own edge change; 0, the
+    /// default: the arcs meet with no change between them, the robot's lag left to the
+    /// preview; on tuning seeds 1 and 0.5 finished fewer runs on 10 degrees, docs/robustness.md).
+    pub line_edge_change: f64,
 }
 
 impl Default for NavParams {
@@ -136,6 +142,7 @@ impl Default for NavParams {
             heading_search_steps: 8,
             plan_at_gate_speed: true,
             acceleration_filter_s: 2.0,
+            line_edge_change: 0.0,
         }
     }
 }
@@ -208,6 +215,12 @@ impl NavParams {
         );
         c.within(&format!("{prefix}.preview_s"), self.preview_s, 0.0, 5.0);
         c.within(
+            &format!("{prefix}.line_edge_change"),
+            self.line_edge_change,
+            0.0,
+            10.0,
+        );
+        c.within(
             &format!("{prefix}.preview_edge_change"),
             self.preview_edge_change,
             0.0,
@@ -265,6 +278,9 @@ pub struct TurnLimits {
     max: f64,
     /// How fast the lower level changes the inclination, rad/s.
     slew_rate: f64,
+    /// How long the path's curvature takes to change sides, s, every `edge_step` m/s.
+    edge_change: Vec<f64>,
+    edge_step: f64,
 }
 
 impl TurnLimits {
@@ -280,10 +296,47 @@ impl TurnLimits {
         let max = kappa.iter().copied().fold(0.0, f64::max);
         Self {
             step,
+            edge_change: vec![0.0; 2],
+            edge_step: v_max.max(step),
             kappa,
             max,
             slew_rate: Self::SLEW_RATE,
         }
+    }
+
+    /// The same limits with the path's curvature taking `time(v)` seconds to change from one
+    /// side's tightest turn to the other's at speed `v` (the lower level's edge change carried
+    /// through the ski's curvature law; none until told), tabulated every `step` m/s up to the
+    /// limits' own top speed (it changes slowly with speed and costs more to work out).
+    pub fn with_edge_change(mut self, step: f64, mut time: impl FnMut(f64) -> f64) -> Self {
+        let top = self.step * (self.kappa.len() - 1) as f64;
+        let step = if step.is_finite() && step > 0.0 {
+            step
+        } else {
+            self.step
+        };
+        let n = (top / step).ceil().min(1e5) as usize + 2;
+        self.edge_step = step;
+        self.edge_change = (0..n)
+            .map(|i| {
+                let e = time(i as f64 * step);
+                if e.is_finite() {
+                    e.max(0.0)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        self
+    }
+
+    /// How long the path's curvature takes to change sides at speed `v`, s (linear between the
+    /// table's speeds, the last entry beyond them).
+    pub fn edge_change_at(&self, v: f64) -> f64 {
+        let x = (v / self.edge_step).max(0.0);
+        let i = (x as usize).min(self.edge_change.len() - 2);
+        let f = (x - i as f64).min(1.0);
+        self.edge_change[i] + f * (self.edge_change[i + 1] - self.edge_change[i])
     }
 
     /// The lower level's inclination slew rate these limits assume until told
@@ -461,6 +514,50 @@ impl Biarc {
     }
 }
 
+/// Most passes that settle a biarc's edge-change shift (it settles in a few).
+const SHIFT_PASSES: usize = 12;
+
+/// The biarc from `p0` heading `h0` to `p1` heading `h1` with an edge change between opposite
+/// arcs laid in as a straight of length `straight(&biarc)` (a linear change of the curvature
+/// over a length costs across the slope about what running straight over half of it does):
+/// the biarc is aimed short of `p1` by the straight along the junction's heading, until the
+/// straight it is aimed by is the one it needs (a few passes). Returns the biarc, which ends
+/// short of `p1`, and the straight that joins its junction to its second arc (0 between arcs
+/// that turn the same way), or `None` where `straight` gives up on a biarc on the way.
+pub fn biarc_with_edge_change(
+    p0: [f64; 2],
+    h0: f64,
+    p1: [f64; 2],
+    h1: f64,
+    straight: impl Fn(&Biarc) -> Option<f64>,
+) -> Option<(Biarc, f64)> {
+    let mut b = Biarc::new(p0, h0, p1, h1);
+    let mut len = 0.0;
+    let mut aimed: Option<(f64, f64)> = None;
+    for _ in 0..SHIFT_PASSES {
+        if !(b.len1.is_finite() && b.len2.is_finite()) {
+            break;
+        }
+        len = if b.k1 * b.k2 < 0.0 {
+            straight(&b)?.max(0.0)
+        } else {
+            0.0
+        };
+        if let Some((s0, h)) = aimed {
+            if (len - s0).abs() < 1e-3 && (b.junction_heading - h).abs() < 1e-4 {
+                break;
+            }
+        }
+        aimed = Some((len, b.junction_heading));
+        let u = [b.junction_heading.cos(), b.junction_heading.sin()];
+        b = Biarc::new(p0, h0, [p1[0] - len * u[0], p1[1] - len * u[1]], h1);
+    }
+    if b.k1 * b.k2 >= 0.0 {
+        len = 0.0;
+    }
+    Some((b, len))
+}
+
 /// A line sampled every [`Polyline::STEP`] metres, in a fixed buffer (no allocation).
 #[derive(Debug, Clone)]
 struct Polyline {
@@ -528,9 +625,19 @@ impl Polyline {
 
     /// Appends the biarc from `p0` heading `h0` to `p1` heading `h1` (without `p0`).
     fn biarc(&mut self, p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) {
-        let b = Biarc::new(p0, h0, p1, h1);
+        self.biarc_changed((Biarc::new(p0, h0, p1, h1), 0.0), p0, h0);
+    }
+
+    /// Appends a biarc from [`biarc_with_edge_change`] that starts at `p0` heading `h0`: its
+    /// first arc, the straight, its second arc.
+    fn biarc_changed(&mut self, (b, straight): (Biarc, f64), p0: [f64; 2], h0: f64) {
         let hm = self.arc(p0, h0, b.k1, b.len1);
-        self.arc(b.junction, hm, b.k2, b.len2);
+        let mut from = b.junction;
+        if straight > 1e-6 {
+            self.arc(from, hm, 0.0, straight);
+            from = [from[0] + straight * hm.cos(), from[1] + straight * hm.sin()];
+        }
+        self.arc(from, hm, b.k2, b.len2);
     }
 
     /// Where `p` stands against the line: the line's heading and curvature at its point nearest
@@ -679,6 +786,7 @@ impl Navigator {
         next: Option<usize>,
         clearance: f64,
         kmax: [f64; 2],
+        straights: [f64; 2],
     ) -> ([f64; 2], [f64; 2], f64, f64) {
         let b = self.passing_point(ci, clearance);
         let nxt = match next {
@@ -699,8 +807,12 @@ impl Navigator {
         };
         let chord = (nxt[1] - prev[1]).atan2(nxt[0] - prev[0]);
         let tightest = |h: f64| {
-            let a = Biarc::new(prev, self.prev_heading, b, h);
-            let c = Biarc::new(b, h, nxt, h);
+            let biarc = |p0, h0, p1, h1, s: f64| {
+                biarc_with_edge_change(p0, h0, p1, h1, |_| Some(s))
+                    .map_or_else(|| Biarc::new(p0, h0, p1, h1), |(b, _)| b)
+            };
+            let a = biarc(prev, self.prev_heading, b, h, straights[0]);
+            let c = biarc(b, h, nxt, h, straights[1]);
             (a.k1.abs().max(a.k2.abs()) / kmax[0]).max(c.k1.abs().max(c.k2.abs()) / kmax[1])
         };
         let step = self.p.heading_search_step_deg.to_radians();
@@ -757,6 +869,9 @@ impl Navigator {
         match cur {
             Some(ci) => {
                 let kmax = self.line_limits(up, v, ci, next);
+                // the edge changes, at the speed now and at the passing point
+                let v_gate = self.speed_at(v, self.distance_to(ci));
+                let straights = [self.edge_straight(v), self.edge_straight(v_gate)];
                 // the clearance: line_clearance_m, narrowed by steps toward
                 // min_line_clearance_m while the line would be tighter than the robot turns
                 let widest = match self.aim_clearance {
@@ -765,16 +880,24 @@ impl Navigator {
                 };
                 let (lo, hi) = (self.p.min_line_clearance_m.min(widest), widest);
                 let (mut c, mut j) = (hi, 0);
-                let (mut b, mut nxt, mut hb, mut k) = self.pass_at(prev, ci, next, c, kmax);
+                let (mut b, mut nxt, mut hb, mut k) =
+                    self.pass_at(prev, ci, next, c, kmax, straights);
                 while k > 1.0 && j < CLEARANCE_STEPS && hi - lo >= 1e-9 {
                     j += 1;
                     c = hi - (hi - lo) * j as f64 / CLEARANCE_STEPS as f64;
-                    (b, nxt, hb, k) = self.pass_at(prev, ci, next, c, kmax);
+                    (b, nxt, hb, k) = self.pass_at(prev, ci, next, c, kmax, straights);
                 }
                 self.aim_clearance = Some((ci, c));
-                self.line.biarc(prev, self.prev_heading, b, hb);
+                let ph = self.prev_heading;
+                let changed = |p0, h0, p1, h1, s: f64| {
+                    biarc_with_edge_change(p0, h0, p1, h1, |_| Some(s))
+                        .unwrap_or((Biarc::new(p0, h0, p1, h1), 0.0))
+                };
+                self.line
+                    .biarc_changed(changed(prev, ph, b, hb, straights[0]), prev, ph);
                 // (the gate after next unknown, the next is passed as this one is)
-                self.line.biarc(b, hb, nxt, hb);
+                self.line
+                    .biarc_changed(changed(b, hb, nxt, hb, straights[1]), b, hb);
                 self.aim = Some((ci, b, hb));
                 detail.goal = b;
                 detail.gate = Some(ci);
@@ -817,8 +940,7 @@ impl Navigator {
             return [now; 2];
         }
         let g = &self.landmarks[ci];
-        // from where the robot is (not the preview's pose, which may be past the gate)
-        let d0 = (g.x - self.x).max(0.0).hypot(g.y - self.y);
+        let d0 = self.distance_to(ci);
         let d1 = match next {
             Some(ni) => {
                 let n = &self.landmarks[ni];
@@ -826,11 +948,29 @@ impl Navigator {
             }
             None => d0,
         };
-        let speed = |d: f64| (v * v + 2.0 * self.acceleration * d).max(0.0).sqrt();
-        let (v0, v1) = (speed(d0), speed(d1));
+        let (v0, v1) = (self.speed_at(v, d0), self.speed_at(v, d1));
         // the tighter end of each stretch (the table need not fall with speed everywhere)
         let (k, k0, k1) = (self.limits.at(v), self.limits.at(v0), self.limits.at(v1));
         [now.min(k.min(k0)).max(1e-6), now.min(k0.min(k1)).max(1e-6)]
+    }
+
+    /// How far gate `i` is from where the robot is, m (not from the preview's pose, which may
+    /// be past the gate).
+    fn distance_to(&self, i: usize) -> f64 {
+        let g = &self.landmarks[i];
+        (g.x - self.x).max(0.0).hypot(g.y - self.y)
+    }
+
+    /// The speed the robot will have `d` metres on from speed `v`, gaining the acceleration it
+    /// measures, m/s.
+    fn speed_at(&self, v: f64, d: f64) -> f64 {
+        (v * v + 2.0 * self.acceleration * d).max(0.0).sqrt()
+    }
+
+    /// `planned`: the straight an edge change is laid into the line as at speed `v`, m
+    /// (`line_edge_change` times half the length the path's curvature takes to change sides).
+    fn edge_straight(&self, v: f64) -> f64 {
+        0.5 * self.p.line_edge_change * v * self.limits.edge_change_at(v)
     }
 
     /// `planned`: how far ahead the line's curvature is fed forward, s: `preview_s`, and
@@ -1202,7 +1342,7 @@ impl Navigator {
 
 #[cfg(test)]
 mod biarc_tests {
-    use super::Biarc;
+    use super::{biarc_with_edge_change, Biarc, Polyline};
 
     fn biarc_first_curvature(p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) -> f64 {
         Biarc::new(p0, h0, p1, h1).k1
@@ -1218,6 +1358,30 @@ mod biarc_tests {
         assert!((k - 1.0 / r).abs() < 1e-9, "{k} vs {}", 1.0 / r);
         let k = biarc_first_curvature([0.0, 0.0], 0.0, [dx, -dy], 0.0);
         assert!((k + 1.0 / r).abs() < 1e-9);
+    }
+
+    #[test]
+    fn an_edge_change_laid_into_a_biarc_ends_at_its_point() {
+        // two opposite arcs between parallel apexes, with a 3 m straight between them
+        let (p0, p1) = ([0.0, 0.0], [15.0, 3.0]);
+        let (b, straight) =
+            biarc_with_edge_change(p0, 0.0, p1, 0.0, |_| Some(3.0)).expect("a biarc");
+        assert!((straight - 3.0).abs() < 1e-12);
+        assert!(b.k1 * b.k2 < 0.0);
+        let mut line = Polyline::default();
+        line.push(p0);
+        line.biarc_changed((b, straight), p0, 0.0);
+        let end = line.pts[line.n - 1];
+        assert!((end[0] - p1[0]).hypot(end[1] - p1[1]) < 1e-3, "{end:?}");
+        // the straight makes the arcs tighter than without it
+        let plain = Biarc::new(p0, 0.0, p1, 0.0);
+        assert!(b.k1.abs() > plain.k1.abs());
+        // arcs that turn the same way have no edge change between them
+        let (_, none) =
+            biarc_with_edge_change(p0, 0.0, [10.0, 4.0], 0.8, |_| Some(3.0)).expect("a biarc");
+        assert_eq!(none, 0.0);
+        // and a straight that gives up gives no biarc
+        assert!(biarc_with_edge_change(p0, 0.0, p1, 0.0, |_| None).is_none());
     }
 
     #[test]
@@ -1350,19 +1514,21 @@ mod last_gate_tests {
         // far from the gate, the one after it could be out of sight: assumed 12 m on, back on
         // the start's side, so the line passes the gate along the fall line
         let far = navigator([0.0, 0.0], 20.0);
-        let (b, nxt, h, _) = far.pass_at([0.0, 0.0], 0, None, 0.5, [1.0; 2]);
+        let (b, nxt, h, _) = far.pass_at([0.0, 0.0], 0, None, 0.5, [1.0; 2], [0.0; 2]);
         assert!(b[1] > 1.5, "passed on the red fence's left: {b:?}");
         assert_eq!(nxt, [24.0, 0.0]);
         assert!(h.abs() < 1e-9, "{h}");
         // near it, that gate would be in sight and is not there: the line leaves straight on
         let near = navigator([8.0, 1.0], 20.0);
-        let (b, nxt, h, _) = near.pass_at([0.0, 0.0], 0, None, 0.5, [1.0; 2]);
+        let (b, nxt, h, _) = near.pass_at([0.0, 0.0], 0, None, 0.5, [1.0; 2], [0.0; 2]);
         assert!((nxt[1] - 2.0 * b[1]).abs() < 1e-9, "{nxt:?}");
         assert!((h - b[1].atan2(b[0])).abs() < 1e-9, "{h}");
         // with a short sight, the same pose still assumes one
         let short = navigator([8.0, 1.0], 5.0);
         assert_eq!(
-            short.pass_at([0.0, 0.0], 0, None, 0.5, [1.0; 2]).1,
+            short
+                .pass_at([0.0, 0.0], 0, None, 0.5, [1.0; 2], [0.0; 2])
+                .1,
             [24.0, 0.0]
         );
     }

@@ -49,9 +49,9 @@ fn plant(bencher: divan::Bencher) {
 }
 
 /// Building a run from a checked scenario: the terrain's bump grid is made by `validate`, so
-/// this is the robot, its controllers, navigation's turn-limit table and the schedule; the
-/// quickest line is remembered from the first iteration on, as in a sweep of one course (see
-/// `quickest_line` for computing it).
+/// this is the robot, its controllers, navigation and the schedule; navigation's turn-limit
+/// table and the quickest line are remembered from the first iteration on, as in a sweep of one
+/// course (see `turn_limits` and `quickest_line` for computing them).
 #[divan::bench(sample_count = 50)]
 fn new_run(bencher: divan::Bencher) {
     let (s, terrain) = default_scenario();
@@ -61,7 +61,7 @@ fn new_run(bencher: divan::Bencher) {
 }
 
 /// The table of the robot's tightest turn against speed (to `TURN_LIMITS_MAX_MPS`), from the
-/// controller's margins.
+/// controller's margins, and its edge change's time against speed, computed afresh.
 #[divan::bench(sample_count = 50)]
 fn turn_limits(bencher: divan::Bencher) {
     let s = Scenario::default();
@@ -70,7 +70,8 @@ fn turn_limits(bencher: divan::Bencher) {
     });
 }
 
-/// The quickest line through the default course (`skibot optimal`), computed afresh.
+/// The quickest line through the default course (`skibot optimal`), computed afresh (its
+/// turn-limit table remembered from the first iteration on).
 #[divan::bench(sample_count = 20)]
 fn quickest_line(bencher: divan::Bencher) {
     let (s, terrain) = default_scenario();

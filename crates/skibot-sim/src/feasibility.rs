@@ -7,8 +7,9 @@
 //!    errs on the safe side);
 //! 2. the line navigation skis: passing points `navigation.line_clearance_m` beyond each fence's
 //!    end (or, where that line is tighter than the robot turns, `min_line_clearance_m`, as
-//!    navigation narrows it), joined by two opposite arcs with an edge change between them, run straight for half
-//!    the time the lower level's slew rate takes from one edge to the other (its lag);
+//!    navigation narrows it), joined by two opposite arcs with an edge change between them, run
+//!    straight for half the time the path's curvature takes to change sides (the lower level's
+//!    slew rate and PD law carrying the inclination through the ski's curvature law, eq. 1);
 //! 3. the tightest turn the robot can hold at that speed: the carving radius at the deepest
 //!    edging that navigation asks for and that the inclination margins reachable from upright
 //!    allow (the controller's own margins, eq. 16 with the torso at its static optimum), and the
@@ -52,6 +53,10 @@ pub struct PairFeasibility {
     pub limit: TurnLimit,
     /// Length of the edge change between the two arcs, m.
     pub edge_change_m: f64,
+    /// How wide of the previous passing point the pair allows the robot to start, m: the
+    /// distance the previous turn's acceleration carries it over its lag behind the line
+    /// (half the edge change's time), `0.5 (v^2 / r) (t / 2)^2`.
+    pub allowance_m: f64,
     /// Whether the pair can be skied.
     pub feasible: bool,
 }
@@ -112,6 +117,8 @@ struct PairTry {
     /// The passing point tried, and the speed expected there.
     p: [f64; 2],
     v_end: f64,
+    /// How wide of its line the robot may pass this pair's gate, m.
+    late_next: f64,
     /// For the reason: the fence clearance tried, the across distance needed and reached.
     clearance: f64,
     dx: f64,
@@ -152,15 +159,15 @@ impl<'a> Assessor<'a> {
     }
 
     /// The pair from `prev` (speed `v`) to gate `gate`'s passing point `clearance` beyond its
-    /// fence's end.
-    fn pair(&self, gate: usize, prev: [f64; 2], v: f64, clearance: f64) -> PairTry {
+    /// fence's end, the robot arriving there up to `late` wide of it (after the first gate).
+    fn pair(&self, gate: usize, prev: [f64; 2], v: f64, clearance: f64, late: f64) -> PairTry {
         let (s, terrain, model, controller) = (self.s, self.terrain, &self.model, &self.controller);
         let (lc, max_edge, g, k_drag) = (self.lc, self.max_edge, self.g, self.k_drag);
         let c = &s.course;
         let gt = &c.gates[gate];
         let pass = 0.5 * s.navigation.fence_width_m + clearance;
         let p = [gt.x_m, gt.y_m + gt.color.passing_side(c.flip_sides) * pass];
-        let (dx, dy) = (p[0] - prev[0], (p[1] - prev[1]).abs());
+        let (dx, dy) = (p[0] - prev[0], (p[1] - prev[1]).abs() + late);
         // the slope along the pair (the base surface's fall between the two points)
         let h0 = terrain.base_height(prev[0], prev[1]);
         let h1 = terrain.base_height(p[0], p[1]);
@@ -196,12 +203,21 @@ impl<'a> Assessor<'a> {
                 best = Some((r, limit, edge));
             }
         }
-        let (r_robot, limit, edge) = best.unwrap_or((f64::INFINITY, TurnLimit::Margins, 0.0));
-        // the edge change between the arcs, from one edge to the other at the slew rate: a
-        // change symmetric about the inflection costs about nothing across the slope when it is
-        // begun in time; the robot's lag is counted as running straight for half of it
-        let slew = s.control.inclination_slew_rate.max(1e-6);
-        let lt = v_turn * edge / slew;
+        let (r_robot, limit, _) = best.unwrap_or((f64::INFINITY, TurnLimit::Margins, 0.0));
+        // the edge change between the arcs, from one edge to the other: the time the path's
+        // curvature takes to change sides, the lower level's slew rate and PD law carrying the
+        // inclination through the ski's curvature law (eq. 1); a linear change of the curvature
+        // over a length costs across the slope what running straight over half of it does
+        let t_change = crate::optimal::edge_change_at(controller, model, v_turn, lc, max_edge);
+        let lt = 0.5 * v_turn * t_change;
+        // how wide of its line the robot may pass the gate: the distance the turn's
+        // acceleration carries it over its lag behind the line, half the edge change
+        let lag = 0.5 * t_change;
+        let late_next = if r_robot.is_finite() {
+            0.5 * v_turn * v_turn / r_robot * lag * lag
+        } else {
+            0.0
+        };
         let reach_y = if r_robot.is_finite() {
             lateral_reach(dx, r_robot, lt)
         } else {
@@ -222,10 +238,12 @@ impl<'a> Assessor<'a> {
                 robot_radius_m: r_robot,
                 limit,
                 edge_change_m: lt,
+                allowance_m: late,
                 feasible: dx > 0.0 && reach_y >= dy,
             },
             p,
             v_end,
+            late_next,
             clearance,
             dx,
             dy,
@@ -247,8 +265,8 @@ impl PairTry {
             format!("gate {i} is not below the one before it")
         } else {
             format!(
-                "gate {i}: the line from the previous passing point needs {:.2} m across in {:.1} m at up to {:.1} m/s (passing the fence's end {:.2} m off); turns of {:.1} m ({what}) with a {:.1} m edge change reach {:.2} m",
-                self.dy, self.dx, self.pair.speed_mps, self.clearance, self.pair.robot_radius_m, self.pair.edge_change_m, self.reach_y
+                "gate {i}: the line from the previous passing point needs {:.2} m across in {:.1} m at up to {:.1} m/s (passing the fence's end {:.2} m off, starting up to {:.2} m wide); turns of {:.1} m ({what}) with a {:.1} m edge change reach {:.2} m",
+                self.dy, self.dx, self.pair.speed_mps, self.clearance, self.pair.allowance_m, self.pair.robot_radius_m, self.pair.edge_change_m, self.reach_y
             )
         }
     }
@@ -271,13 +289,15 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
     let c = &s.course;
     let mut prev = [c.start_x_m, c.start_y_m];
     let mut v = c.start_speed_mps;
+    let mut late = 0.0;
     let mut pairs = Vec::with_capacity(gates.len());
     let mut reason = String::new();
     for i in 0..gates.len() {
-        let mut t = assessor.pair(i, prev, v, wide);
+        let mut t = assessor.pair(i, prev, v, wide, late);
         if !t.pair.feasible && near < wide {
-            t = assessor.pair(i, prev, v, near);
+            t = assessor.pair(i, prev, v, near, late);
         }
+        late = t.late_next;
         if !t.pair.feasible && reason.is_empty() {
             reason = t.reason();
         }

@@ -4,7 +4,8 @@
 //! gate's line across the slope the state is where the line crosses it (from the fence's end
 //! outward, `optimal.lateral_step_m` apart) and its heading there (`optimal.heading_step_deg`
 //! apart). Consecutive states are joined by biarcs (two circular arcs, with a straight edge change
-//! between them of half the time the lower level's slew rate takes from one edge to the other), and
+//! between them of half the time the path's curvature takes to change sides at that speed:
+//! the lower level's slew rate and PD law through the ski's curvature law), and
 //! each join is skied by a point mass with the robot's mass:
 //! `dv/dt = g_t - mu |F| / m - rho Cd A v^2 / (2 m)`, with `g_t` the slope's gravity along the
 //! line and `|F| = m sqrt((g cos(slope))^2 + (v^2 kappa)^2)` (friction grows with the turn's load,
@@ -18,7 +19,7 @@
 use serde::Serialize;
 use skibot_control::LowLevelController;
 use skibot_model::RobotModel;
-use skibot_nav::{Biarc, TurnLimits};
+use skibot_nav::{biarc_with_edge_change, Biarc, TurnLimits};
 use skibot_world::Terrain;
 
 use crate::Scenario;
@@ -26,6 +27,9 @@ use crate::Scenario;
 /// The fastest speed the robot's turn-limit table reaches, m/s (beyond it, its last entry), for
 /// navigation and the quickest line alike.
 pub const TURN_LIMITS_MAX_MPS: f64 = 40.0;
+
+/// How far apart in speed the turn-limit table gives the edge change's time, m/s.
+const EDGE_CHANGE_STEP_MPS: f64 = 1.0;
 
 /// The deepest edging navigation asks for, rad: `navigation.max_edging_deg`, or less where the
 /// legs at navigation's stance height reach less.
@@ -61,6 +65,60 @@ pub fn turn_limits(s: &Scenario, v_max: f64) -> TurnLimits {
         carve.min(grip)
     })
     .with_slew_rate(s.control.inclination_slew_rate)
+    .with_edge_change(EDGE_CHANGE_STEP_MPS, |v| {
+        edge_change_at(&c, &model, v, lc, max_edge)
+    })
+}
+
+/// [`turn_limits`] up to [`TURN_LIMITS_MAX_MPS`], remembered for the process: the table depends
+/// only on the robot's own model, its controller, navigation's stance and deepest edging, the
+/// grip and gravity, not on the seed, so the runs of a sweep build it once. The key is those
+/// sections of the scenario (as JSON), so any change to them builds it anew.
+pub fn turn_limits_remembered(s: &Scenario) -> TurnLimits {
+    type Memo = std::collections::HashMap<String, TurnLimits>;
+    static MEMO: std::sync::OnceLock<std::sync::Mutex<Memo>> = std::sync::OnceLock::new();
+    let key = serde_json::to_string(&(
+        &s.robot,
+        &s.ski,
+        &s.motor,
+        &s.control,
+        &s.navigation,
+        &s.contact,
+        s.snow.gravity_mps2,
+        s.rates.control_hz,
+    ));
+    let Ok(key) = key else {
+        return turn_limits(s, TURN_LIMITS_MAX_MPS);
+    };
+    let memo = MEMO.get_or_init(Default::default);
+    if let Some(found) = memo.lock().ok().and_then(|m| m.get(&key).cloned()) {
+        return found;
+    }
+    let limits = turn_limits(s, TURN_LIMITS_MAX_MPS);
+    if let Ok(mut m) = memo.lock() {
+        if m.len() >= REMEMBERED_LINES {
+            m.clear();
+        }
+        m.insert(key, limits.clone());
+    }
+    limits
+}
+
+/// How long the path's curvature takes to change from the tightest turn one way to the other's
+/// at speed `v`, s: the lower level's edge change ([`LowLevelController::edge_change_s`])
+/// between the deepest edgings either way that navigation asks for and the margins reachable
+/// from upright allow, carried through the ski's curvature law (eq. 1).
+pub(crate) fn edge_change_at(
+    c: &LowLevelController,
+    model: &RobotModel,
+    v: f64,
+    lc: f64,
+    max_edge: f64,
+) -> f64 {
+    let m = c.margins_at(v, 0.0, lc, 0.0);
+    let left = m[1].min(max_edge).max(0.0);
+    let right = (-m[0]).min(max_edge).max(0.0);
+    c.edge_change_s(-right, left, |th| model.ski.curvature(th))
 }
 
 /// One point of the quickest line.
@@ -107,7 +165,6 @@ struct Skier<'a> {
     g: f64,
     mu: f64,
     drag: f64,
-    max_edge: f64,
 }
 
 /// Where the point mass is: position, heading, speed and time.
@@ -173,7 +230,7 @@ impl Skier<'_> {
 
     /// Skis the join from `at` to `p1` heading `h1`: two arcs, with the edge change between
     /// opposite ones run straight; where it ends, or `None`. The edge change takes at least
-    /// the slew rate's time and may take longer (a robot that can change edges quickly may
+    /// the robot's own time and may take longer (a robot that can change edges quickly may
     /// also change them slowly): the quickest of [`EDGE_CHANGE_STRETCH`] is skied.
     fn join(
         &self,
@@ -199,7 +256,7 @@ impl Skier<'_> {
         best
     }
 
-    /// [`Skier::join`] with the edge change `stretch` times the slew rate's time.
+    /// [`Skier::join`] with the edge change `stretch` times the robot's own.
     fn join_stretched(
         &self,
         at: Skiing,
@@ -219,38 +276,13 @@ impl Skier<'_> {
         // the sine of the slope where the join starts
         let grad = self.terrain.base_gradient(at.p[0], at.p[1]);
         let fall = grad[0].hypot(grad[1]) / (1.0 + grad[0] * grad[0] + grad[1] * grad[1]).sqrt();
-        // the straight edge change shifts the second arc along the junction's heading: the
-        // biarc is aimed short of p1 by it, until the shift it is aimed by is the one it needs
-        // (the junction's heading and the straight both settled; a few passes)
-        let mut b = Biarc::new(at.p, at.h, p1, h1);
-        let mut straight = 0.0;
-        let mut aimed: Option<(f64, f64)> = None;
-        for _ in 0..SHIFT_PASSES {
-            if !fits(&b) {
-                return None;
-            }
-            straight = if b.k1 * b.k2 < 0.0 {
-                // at the speed reached by the junction (bounded by the start's and the
-                // slope's gain over the first arc, friction and drag left out)
-                let v1 = (at.v * at.v + 2.0 * self.g * fall * b.len1).sqrt();
-                stretch * v1 * self.max_edge.min(1.0) / self.limits.slew_rate()
-            } else {
-                0.0
-            };
-            if let Some((s0, h0)) = aimed {
-                if (straight - s0).abs() < 1e-3 && (b.junction_heading - h0).abs() < 1e-4 {
-                    break;
-                }
-            }
-            aimed = Some((straight, b.junction_heading));
-            let u = [b.junction_heading.cos(), b.junction_heading.sin()];
-            b = Biarc::new(
-                at.p,
-                at.h,
-                [p1[0] - straight * u[0], p1[1] - straight * u[1]],
-                h1,
-            );
-        }
+        // the edge change at the speed reached by the junction (bounded by the start's and the
+        // slope's gain over the first arc, friction and drag left out), `stretch` times the
+        // robot's own
+        let (b, straight) = biarc_with_edge_change(at.p, at.h, p1, h1, |b| {
+            let v1 = (at.v * at.v + 2.0 * self.g * fall * b.len1).sqrt();
+            fits(b).then(|| stretch * 0.5 * v1 * self.limits.edge_change_at(v1))
+        })?;
         if !fits(&b) {
             return None;
         }
@@ -269,14 +301,11 @@ impl Skier<'_> {
     }
 }
 
-/// The edge changes tried, in units of the slew rate's time from one edge to the other.
+/// The edge changes tried, in units of the robot's own ([`TurnLimits::edge_change_at`]).
 const EDGE_CHANGE_STRETCH: [f64; 2] = [1.0, 2.0];
 
 /// The step a join is skied in, m.
 const ARC_STEP_M: f64 = 0.5;
-
-/// Most passes that settle a join's edge-change shift (it settles in a few).
-const SHIFT_PASSES: usize = 12;
 
 /// Most quickest lines [`optimal_line_remembered`] keeps (then it starts afresh).
 const REMEMBERED_LINES: usize = 64;
@@ -322,7 +351,7 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
         return Err(OptimalError::NoGates);
     }
     let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
-    let limits = turn_limits(s, TURN_LIMITS_MAX_MPS);
+    let limits = turn_limits_remembered(s);
     let o = &s.optimal;
     let skier = Skier {
         terrain,
@@ -330,7 +359,6 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
         g: s.snow.gravity_mps2,
         mu: s.snow.friction,
         drag: 0.5 * s.snow.air_density_kgm3 * s.snow.drag_area_m2 / model.body.total_mass,
-        max_edge: deepest_edging(s, &model),
     };
     let c = &s.course;
     // the height lost per metre down the fall line, on a plane slope (for the pruning below)

@@ -121,7 +121,7 @@ impl LocalUpper {
                 c.start_heading_deg.to_radians(),
                 c.flip_sides,
                 s.perception.range_m,
-                crate::optimal::turn_limits(s, crate::optimal::TURN_LIMITS_MAX_MPS),
+                crate::optimal::turn_limits_remembered(s),
             ),
         }
     }

@@ -437,3 +437,52 @@ fn the_remembered_quickest_line_is_the_computed_one_and_follows_what_it_depends_
     assert_eq!(g2, h2);
     assert_ne!(g1, g2);
 }
+
+#[test]
+fn the_remembered_turn_limits_are_the_computed_ones_and_follow_what_they_depend_on() {
+    let limits = |toml: &str| {
+        let s = Scenario::from_toml(toml, "memo").unwrap();
+        (
+            skibot_sim::optimal::turn_limits(&s, skibot_sim::optimal::TURN_LIMITS_MAX_MPS),
+            skibot_sim::optimal::turn_limits_remembered(&s),
+        )
+    };
+    let (a, b) = limits("");
+    assert_eq!(a, b);
+    assert_eq!(a, limits("").1, "remembered on a second call");
+    // the edge change follows the lower level's gains; the turns follow the margins
+    for toml in [
+        "[control]\nkp_inclination = 50.0\n",
+        "[control]\nmargin_zmp_fraction = 0.4\n",
+    ] {
+        let (c, d) = limits(toml);
+        assert_eq!(c, d, "{toml}");
+        assert_ne!(c, a, "{toml}");
+    }
+    // a stiffer inclination law changes edges quicker at speed
+    let (stiff, _) = limits("[control]\nkp_inclination = 50.0\n");
+    assert!(stiff.edge_change_at(7.0) < a.edge_change_at(7.0));
+    // at speed, where the margins narrow, the path's curvature changes sides more slowly than
+    // at low speed, where it changes while the inclination passes through the few degrees in
+    // which the carving ski gains nearly all its curvature
+    assert!(a.edge_change_at(7.0) > a.edge_change_at(3.0), "{a:?}");
+}
+
+#[test]
+fn the_feasibility_test_allows_for_passing_wide_at_speed() {
+    let s = Scenario::from_toml("[terrain]\nslope_deg = 8.0\n", "wide").unwrap();
+    let terrain = s.validate(Path::new("."), "test").unwrap();
+    let f = skibot_sim::feasibility::assess(&s, &terrain).expect("gates");
+    // the first pair starts where the robot starts; later ones up to how wide it may pass
+    // the gate before, growing with the speed
+    assert_eq!(f.pairs[0].allowance_m, 0.0);
+    for w in f.pairs.windows(2) {
+        assert!(w[1].allowance_m > 0.0, "{f:?}");
+        if w[1].speed_mps > w[0].speed_mps + 0.5 && w[0].gate > 0 {
+            assert!(w[1].allowance_m > w[0].allowance_m, "{f:?}");
+        }
+    }
+    // at the speeds the margins narrow the edge change takes metres
+    let fast = f.pairs.last().expect("pairs");
+    assert!(fast.speed_mps > 5.0 && fast.edge_change_m > 1.0, "{fast:?}");
+}

@@ -513,13 +513,14 @@ fn print_feasibility(s: &Scenario, terrain: &skibot_world::Terrain) {
         println!("course: not feasible for this robot: {}", f.reason);
     }
     println!(
-        "gate  speed (m/s)  line needs (m)  robot turns (m)  limit     edge change (m)  feasible"
+        "gate  speed (m/s)  start wide (m)  line needs (m)  robot turns (m)  limit     edge change (m)  feasible"
     );
     for p in &f.pairs {
         println!(
-            "{:>4}  {:>11.1}  {:>14.1}  {:>15.1}  {:<8}  {:>15.1}  {}",
+            "{:>4}  {:>11.1}  {:>14.2}  {:>14.1}  {:>15.1}  {:<8}  {:>15.1}  {}",
             p.gate,
             p.speed_mps,
+            p.allowance_m,
             p.needed_radius_m,
             p.robot_radius_m,
             format!("{:?}", p.limit).to_lowercase(),
