@@ -66,9 +66,10 @@ pub struct ContactParams {
     /// the snow, deg (20).
     pub fall_tip_deg: f64,
     /// Points along each ski at which the snow is sampled and averaged, spread evenly over the
-    /// ski's length `ski.length_m` (5; 1 meets the snow at the foot only). The ski is free to
-    /// pitch over its length, so it rests on the snow's mean under it: bumps shorter than the
-    /// ski are bridged.
+    /// ski's length `ski.length_m` (9: 12.5 cm apart, a quarter of the default bumps' shortest
+    /// wavelength, where the true centre of pressure on 3 cm bumps has converged; 1 meets the
+    /// snow at the foot only). The ski is free to pitch over its length, so it rests on the
+    /// snow's mean under it: bumps shorter than the ski are bridged.
     pub ski_samples: usize,
     /// How the two edges hold laterally: `common` (the default) holds the skis' common lateral
     /// motion and shares the side force by load, so the legs changing the inclination do not
@@ -97,7 +98,7 @@ impl Default for ContactParams {
             lateral_stiffness_npm: 3e4,
             lateral_damping_nspm: 300.0,
             fall_tip_deg: 20.0,
-            ski_samples: 5,
+            ski_samples: 9,
             edge_grip: EdgeGrip::Common,
         }
     }

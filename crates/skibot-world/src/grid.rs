@@ -120,6 +120,36 @@ impl HeightGrid {
         let (tx, ty) = (fx - c as f64, fy - r as f64);
         let (wx, dx) = catmull_rom(tx);
         let (wy, dy) = catmull_rom(ty);
+        // inside the grid the 4 x 4 nodes are four runs of four in the rows (no clamping)
+        if c >= 1 && c + 2 < self.ncols && r >= 1 && r + 2 < self.nrows {
+            let (mut z, mut zx, mut zy) = (0.0, 0.0, 0.0);
+            for (j, (wyj, dyj)) in wy.iter().zip(dy.iter()).enumerate() {
+                let start = (r + j - 1) * self.ncols + c - 1;
+                let run = &self.z[start..start + 4];
+                let (mut a, mut ad) = (0.0, 0.0);
+                for ((v, w), d) in run.iter().zip(wx.iter()).zip(dx.iter()) {
+                    let v = *v as f64;
+                    a += w * v;
+                    ad += d * v;
+                }
+                z += wyj * a;
+                zx += wyj * ad;
+                zy += dyj * a;
+            }
+            return (z, zx / self.cell, zy / self.cell);
+        }
+        self.sample_clamped(c, r, (wx, dx), (wy, dy))
+    }
+
+    /// [`HeightGrid::sample`]'s sum over the 4 x 4 nodes around cell `(c, r)` with the nodes
+    /// beyond the grid's edge clamped to it.
+    fn sample_clamped(
+        &self,
+        c: usize,
+        r: usize,
+        (wx, dx): ([f64; 4], [f64; 4]),
+        (wy, dy): ([f64; 4], [f64; 4]),
+    ) -> (f64, f64, f64) {
         let (nc, nr) = (self.ncols as isize, self.nrows as isize);
         let (mut z, mut zx, mut zy) = (0.0, 0.0, 0.0);
         for (j, (wyj, dyj)) in wy.iter().zip(dy.iter()).enumerate() {
@@ -437,6 +467,22 @@ mod tests {
             assert!(
                 (zx - fx).abs() < 1e-5 && (zy - fy).abs() < 1e-5,
                 "({x},{y})"
+            );
+        }
+        // the interior's unclamped sum is the clamped one, bit for bit
+        for k in 0..200 {
+            let (x, y) = (
+                -1.0 + 3.5 * (k as f64 * 0.618).fract(),
+                2.0 + 2.5 * (k as f64 * 0.377).fract(),
+            );
+            let fx = (x - g.x0) / g.cell;
+            let fy = (y - g.y0) / g.cell;
+            let (c, r) = ((fx as usize).min(6), (fy as usize).min(4));
+            let w = (catmull_rom(fx - c as f64), catmull_rom(fy - r as f64));
+            assert_eq!(
+                g.sample(x, y),
+                g.sample_clamped(c, r, w.0, w.1),
+                "({x}, {y})"
             );
         }
         // continuous slope across a cell edge
