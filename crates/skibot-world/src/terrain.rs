@@ -304,6 +304,16 @@ fn bump_grid(p: &TerrainParams, extent: [f64; 4], seed: u64) -> HeightGrid {
                 *v = lam * n.get([x / lam + 0.37, y / lam + 0.61]);
             }
         });
+        if k == 1 {
+            // the lattice is the grid: the bilinear spread is the lattice's own value
+            z.par_chunks_mut(ncols).enumerate().for_each(|(r, row)| {
+                let lattice = &coarse[r * oc..r * oc + ncols];
+                for (v, a) in row.iter_mut().zip(lattice) {
+                    *v += *a as f32;
+                }
+            });
+            continue;
+        }
         z.par_chunks_mut(ncols).enumerate().for_each(|(r, row)| {
             let (rr, ty) = (r / k, (r % k) as f64 / k as f64);
             for (c, v) in row.iter_mut().enumerate() {
