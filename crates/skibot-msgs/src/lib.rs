@@ -132,6 +132,17 @@ pub enum FenceColor {
     Red,
 }
 
+impl FenceColor {
+    /// Which side of the fence the skier passes: +1 at larger `y` than the fence (turning right
+    /// around it), -1 at smaller; `flip_sides` swaps the colours' sides (the course's rule).
+    pub fn passing_side(self, flip_sides: bool) -> f64 {
+        match (self, flip_sides) {
+            (FenceColor::Blue, false) | (FenceColor::Red, true) => -1.0,
+            _ => 1.0,
+        }
+    }
+}
+
 /// One gate seen by the robot's perception (geometric model or vision), relative to the camera.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct GateObservation {

@@ -715,11 +715,7 @@ pub struct Navigator {
 
 fn side(color: FenceColor, flip: bool) -> f64 {
     // +1: the robot passes at larger y than the fence and turns right around it
-    let blue_left = !flip;
-    match (color, blue_left) {
-        (FenceColor::Blue, true) | (FenceColor::Red, false) => -1.0,
-        _ => 1.0,
-    }
+    color.passing_side(flip)
 }
 
 impl Navigator {

@@ -14,7 +14,7 @@ use skibot_sim::{Outcome, Scenario, Simulation};
 use crate::invalid;
 
 /// Observations per run.
-pub const OBS: usize = 12;
+pub const OBS: usize = 13;
 /// The action's curvature at +-1, 1/m.
 pub const MAX_CURVATURE: f64 = 0.15;
 /// The stance height at action 0, and its change at +-1, m.
@@ -26,7 +26,12 @@ pub const OBS_BOUND: f32 = 1e3;
 struct Episode {
     sim: Option<Simulation>,
     inbox: Inbox,
-    gates: Vec<f64>,
+    /// Each gate's line down the slope, m, and the point beside it the reward leads to.
+    gates: Vec<(f64, [f64; 2])>,
+    /// How far the robot is from the next gate's point (the finish line's distance after the
+    /// last), m.
+    to_go: f64,
+    finish_x: f64,
     x: f64,
     passed: usize,
     /// The run ended at the last step: the next step resets it (Gymnasium's next-step
@@ -35,8 +40,16 @@ struct Episode {
     seed: u64,
 }
 
+/// What the observation is scaled and read by: perception's range, m, and the course's rule
+/// for the sides (`course.flip_sides`).
+#[derive(Clone, Copy)]
+struct View {
+    range: f64,
+    flip: bool,
+}
+
 /// What the upper level gets, as the environment's observation (see `envs.py`).
-fn observe(i: &UpperInput, range: f64) -> [f32; OBS] {
+fn observe(i: &UpperInput, view: View) -> [f32; OBS] {
     let lo = &i.lower;
     let p = &i.perception;
     let tg = &p.target;
@@ -51,9 +64,15 @@ fn observe(i: &UpperInput, range: f64) -> [f32; OBS] {
         lo.margin[0],
         lo.margin[1],
         tg.bearing,
-        tg.distance / range,
+        tg.distance / view.range,
         tg.confidence,
         p.count as f64 / 4.0,
+        // the side the tracked gate is passed on (its colour and the course's rule), 0 lost
+        if tg.confidence > 0.0 {
+            tg.color.passing_side(view.flip)
+        } else {
+            0.0
+        },
     ];
     v.map(|x| {
         let x = x as f32;
@@ -76,6 +95,14 @@ struct Step {
 }
 
 impl Episode {
+    /// The distance from `p` to gate `next`'s point, or after the last gate to the finish line.
+    fn distance_to_go(&self, next: usize, p: [f64; 2]) -> f64 {
+        match self.gates.get(next) {
+            Some((_, q)) => (q[0] - p[0]).hypot(q[1] - p[1]),
+            None => (self.finish_x - p[0]).max(0.0),
+        }
+    }
+
     fn reset(
         &mut self,
         base: &Scenario,
@@ -89,20 +116,41 @@ impl Episode {
         let mut sim = Simulation::new(&p.scenario, p.terrain);
         let (upper, inbox) = ExternalUpper::new(p.scenario.course.start_heading_deg.to_radians());
         sim.set_upper(Box::new(upper));
-        self.gates = p.scenario.course.gates.iter().map(|g| g.x_m).collect();
+        let c = &p.scenario.course;
+        // the point beside each fence's end that navigation's line passes through
+        let clearance = p.scenario.navigation.line_clearance_m;
+        self.gates = c
+            .gates
+            .iter()
+            .map(|g| {
+                let off = 0.5 * c.gate_width_m + clearance;
+                (
+                    g.x_m,
+                    [g.x_m, g.y_m + g.color.passing_side(c.flip_sides) * off],
+                )
+            })
+            .collect();
+        self.finish_x = c.finish_x_m;
         self.inbox = inbox;
         self.seed = seed;
         self.ended = false;
         self.passed = 0;
-        let range = p.scenario.perception.range_m;
+        let view = View {
+            range: p.scenario.perception.range_m,
+            flip: p.scenario.course.flip_sides,
+        };
         self.sim = Some(sim);
-        let step = self.advance(range);
+        let step = self.advance(view);
         self.x = self.sim.as_ref().map_or(0.0, |s| s.record().plant.x);
+        self.to_go = self.sim.as_ref().map_or(0.0, |s| {
+            let r = s.record();
+            self.distance_to_go(0, [r.plant.x, r.plant.y])
+        });
         Ok(step.obs)
     }
 
     /// Runs to the next upper step (or the end).
-    fn advance(&mut self, range: f64) -> Step {
+    fn advance(&mut self, view: View) -> Step {
         let Some(sim) = self.sim.as_mut() else {
             return Step::default();
         };
@@ -123,7 +171,7 @@ impl Episode {
             }
             if let Some(i) = self.inbox.lock().ok().and_then(|mut b| b.take()) {
                 return Step {
-                    obs: observe(&i, range),
+                    obs: observe(&i, view),
                     ..Default::default()
                 };
             }
@@ -131,7 +179,7 @@ impl Episode {
     }
 
     /// One step: the action answers the current upper step; the run goes to the next.
-    fn step(&mut self, action: [f64; 2], range: f64) -> Step {
+    fn step(&mut self, action: [f64; 2], view: View) -> Step {
         let a = action.map(|v| if v.is_nan() { 0.0 } else { v.clamp(-1.0, 1.0) });
         let Some(sim) = self.sim.as_mut() else {
             return Step::default();
@@ -141,22 +189,25 @@ impl Episode {
             stance_height: STANCE.0 + STANCE.1 * a[1],
             ..Default::default()
         });
-        let mut st = self.advance(range);
+        let mut st = self.advance(view);
         let Some(sim) = self.sim.as_ref() else {
             return st;
         };
         let r = sim.record();
         let x = r.plant.x;
-        st.reward += x - self.x;
+        // progress toward the next gate's point (potential-based: the distance it closed)
+        let to_go = self.distance_to_go(self.passed, [x, r.plant.y]);
+        st.reward += self.to_go - to_go;
         self.x = x;
         let passed = sim.gates_passed();
         st.reward += 10.0 * (passed - self.passed.min(passed)) as f64;
+        self.to_go = self.distance_to_go(passed, [x, r.plant.y]);
         self.passed = passed;
         st.passed = passed;
         let ratio = r.truth.cop_ratio();
         st.reward -= 20.0 * (ratio - 0.5).max(0.0);
         // a gate left behind unpassed ends the episode
-        let behind = self.gates.iter().filter(|g| **g < x - 1.0).count();
+        let behind = self.gates.iter().filter(|g| g.0 < x - 1.0).count();
         if behind > passed {
             st.terminated = true;
         }
@@ -171,7 +222,7 @@ pub struct SlalomBatch {
     base: Scenario,
     dir: std::path::PathBuf,
     name: String,
-    range: f64,
+    view: View,
     episodes: Vec<Episode>,
     next_seed: u64,
 }
@@ -193,12 +244,17 @@ impl SlalomBatch {
         }
         let (s, dir, name) = crate::scenario(scenario, preset, overrides)?;
         let p = s.clone().prepare(&dir, &name).map_err(invalid)?;
-        let range = p.scenario.perception.range_m;
+        let view = View {
+            range: p.scenario.perception.range_m,
+            flip: p.scenario.course.flip_sides,
+        };
         let episodes = (0..n)
             .map(|_| Episode {
                 sim: None,
                 inbox: Inbox::default(),
                 gates: Vec::new(),
+                to_go: 0.0,
+                finish_x: 0.0,
                 x: 0.0,
                 passed: 0,
                 ended: false,
@@ -209,7 +265,7 @@ impl SlalomBatch {
             base: s,
             dir,
             name,
-            range,
+            view,
             episodes,
             next_seed: 0,
         })
@@ -281,7 +337,7 @@ impl SlalomBatch {
                 self.next_seed = self.next_seed.wrapping_add(1);
             }
         }
-        let (base, dir, name, range) = (&self.base, &self.dir, &self.name, self.range);
+        let (base, dir, name, view) = (&self.base, &self.dir, &self.name, self.view);
         let eps = &mut self.episodes;
         let steps: Result<Vec<Step>, String> = py.allow_threads(|| {
             eps.par_iter_mut()
@@ -295,7 +351,7 @@ impl SlalomBatch {
                             ..Default::default()
                         })
                     } else {
-                        Ok(e.step(*act, range))
+                        Ok(e.step(*act, view))
                     }
                 })
                 .collect()

@@ -15,9 +15,12 @@ report and perception, never the plant's truth):
 | 6-7 | the inclination margins, rad |
 | 8-10 | the tracked gate: bearing (rad), distance over perception's range (`perception.range_m`), confidence |
 | 11 | gates seen in the frame, over 4 |
+| 12 | the side the tracked gate is passed on: +1 at larger `y` than its fence (red, or blue with `course.flip_sides`), -1 at smaller, 0 when it is lost |
 
 Action in [-1, 1]^2: curvature `a0 * max_curvature` (0.15 1/m), stance height `0.30 + 0.04 a1` m.
-Reward: metres gained down the fall line, +10 for each gate passed, -2 per step for each 0.1
+Reward: metres closed toward the next gate's passing point (`navigation.line_clearance_m`
+beyond its fence's end on its side; after the last gate, metres toward the finish line), +10 for
+each gate passed, -2 per step for each 0.1
 of the true centre of pressure beyond 0.5 `b_sr` (the paper's half of the support), -50 for a
 fall. Terminated on a fall, leaving the slope, a gate left behind unpassed, or the finish;
 truncated at the scenario's duration. The reward reads the plant's truth (a training signal);
@@ -36,7 +39,7 @@ from . import Sim, _overrides
 from ._skibot import OBS_BOUND, SLALOM_MAX_CURVATURE as MAX_CURVATURE, SLALOM_STANCE as STANCE
 from ._skibot import SlalomBatch
 
-OBS = 12
+OBS = 13
 
 
 def _env_overrides(overrides):
