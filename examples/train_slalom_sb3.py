@@ -67,6 +67,8 @@ def main():
     ap.add_argument("--first", type=int, default=1000, help="first held-out seed")
     ap.add_argument("--gamma", type=float, default=0.99, help="PPO's discount a step (1/30 s)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the training (network, first episodes)")
+    ap.add_argument("--log-std", type=float, default=0.0, help="the policy's initial log standard deviation")
+    ap.add_argument("--ent-coef", type=float, default=0.0, help="PPO's entropy coefficient")
     a = ap.parse_args()
     if a.timesteps < 1 or a.envs < 1 or a.held_out < 1:
         ap.error("--timesteps, --envs and --held-out must be at least 1")
@@ -81,6 +83,8 @@ def main():
         n_steps=n_steps,
         batch_size=min(256, n_steps * a.envs),
         gamma=a.gamma,
+        ent_coef=a.ent_coef,
+        policy_kwargs={"log_std_init": a.log_std},
         seed=a.seed,
         verbose=0,
         device="cpu",

@@ -108,10 +108,11 @@ pub struct NavParams {
     /// Time constant of the acceleration measured from the GPS speed, s (2).
     pub acceleration_filter_s: f64,
     /// `planned`: the edge change between a line's opposite arcs is laid into the line as a
-    /// straight this many times half the length the path's curvature takes to change sides at
-    /// the speed the robot has there (1: as long as the robot's own edge change; 0, the
-    /// default: the arcs meet with no change between them, the robot's lag left to the
-    /// preview; on tuning seeds 1 and 0.5 finished fewer runs on 10 degrees, docs/robustness.md).
+    /// straight of this many times half the length the path's curvature takes to change sides
+    /// at the speed the robot has there (1: a straight that costs across the slope what the
+    /// robot's own edge change does; 0, the default: the arcs meet with no change between them,
+    /// the robot's lag left to the preview; on tuning seeds 1 and 0.5 finished fewer runs on
+    /// 10 degrees, docs/model.md).
     pub line_edge_change: f64,
 }
 
@@ -543,6 +544,10 @@ pub fn biarc_with_edge_change(
         } else {
             0.0
         };
+        if len == 0.0 && aimed.is_none() {
+            // no edge change laid in: the biarc aimed at `p1` is the one
+            return Some((b, 0.0));
+        }
         if let Some((s0, h)) = aimed {
             if (len - s0).abs() < 1e-3 && (b.junction_heading - h).abs() < 1e-4 {
                 break;

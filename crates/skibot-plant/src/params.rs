@@ -67,7 +67,8 @@ pub struct ContactParams {
     pub fall_tip_deg: f64,
     /// Points along each ski at which the snow is sampled and averaged, spread evenly over the
     /// ski's length `ski.length_m` (9: 12.5 cm apart, a quarter of the default bumps' shortest
-    /// wavelength, where the true centre of pressure on 3 cm bumps has converged; 1 meets the
+    /// wavelength, where the mean of the runs' true-CoP maxima on 3 cm bumps has converged to
+    /// 0.01 `b_sr`, docs/model.md; 1 meets the
     /// snow at the foot only). The ski is free to pitch over its length, so it rests on the
     /// snow's mean under it: bumps shorter than the ski are bridged.
     pub ski_samples: usize,

@@ -32,7 +32,10 @@ struct Episode {
     /// last), m.
     to_go: f64,
     finish_x: f64,
-    x: f64,
+    /// Whether the robot has yet moved faster than [`STOPPED_MPS`], and since when it has been
+    /// slower again, s.
+    moved: bool,
+    stopped_since: Option<f64>,
     passed: usize,
     /// The run ended at the last step: the next step resets it (Gymnasium's next-step
     /// autoreset).
@@ -94,6 +97,11 @@ struct Step {
     passed: usize,
 }
 
+/// Below this speed for [`STOPPED_S`] the robot has stopped, m/s.
+const STOPPED_MPS: f64 = 0.2;
+/// How long it must stay that slow to have stopped, s.
+const STOPPED_S: f64 = 1.0;
+
 impl Episode {
     /// The distance from `p` to gate `next`'s point, or after the last gate to the finish line.
     fn distance_to_go(&self, next: usize, p: [f64; 2]) -> f64 {
@@ -131,6 +139,8 @@ impl Episode {
             })
             .collect();
         self.finish_x = c.finish_x_m;
+        self.moved = false;
+        self.stopped_since = None;
         self.inbox = inbox;
         self.seed = seed;
         self.ended = false;
@@ -141,7 +151,6 @@ impl Episode {
         };
         self.sim = Some(sim);
         let step = self.advance(view);
-        self.x = self.sim.as_ref().map_or(0.0, |s| s.record().plant.x);
         self.to_go = self.sim.as_ref().map_or(0.0, |s| {
             let r = s.record();
             self.distance_to_go(0, [r.plant.x, r.plant.y])
@@ -195,10 +204,10 @@ impl Episode {
         };
         let r = sim.record();
         let x = r.plant.x;
-        // progress toward the next gate's point (potential-based: the distance it closed)
+        // progress toward the next gate's point: the distance closed toward it (when a gate is
+        // passed the next gate's distance is the new reference, its jump not counted)
         let to_go = self.distance_to_go(self.passed, [x, r.plant.y]);
         st.reward += self.to_go - to_go;
-        self.x = x;
         let passed = sim.gates_passed();
         st.reward += 10.0 * (passed - self.passed.min(passed)) as f64;
         self.to_go = self.distance_to_go(passed, [x, r.plant.y]);
@@ -210,6 +219,18 @@ impl Episode {
         let behind = self.gates.iter().filter(|g| g.0 < x - 1.0).count();
         if behind > passed {
             st.terminated = true;
+        }
+        // so does stopping once under way (turned across the slope, the robot cannot start
+        // again): as a fall
+        if r.plant.v >= STOPPED_MPS {
+            self.moved = true;
+            self.stopped_since = None;
+        } else if self.moved {
+            let since = *self.stopped_since.get_or_insert(r.t);
+            if r.t - since >= STOPPED_S && !st.terminated && !st.truncated {
+                st.terminated = true;
+                st.reward -= 50.0;
+            }
         }
         self.ended = st.terminated || st.truncated;
         st
@@ -255,7 +276,8 @@ impl SlalomBatch {
                 gates: Vec::new(),
                 to_go: 0.0,
                 finish_x: 0.0,
-                x: 0.0,
+                moved: false,
+                stopped_since: None,
                 passed: 0,
                 ended: false,
                 seed: 0,

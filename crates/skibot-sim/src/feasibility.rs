@@ -14,7 +14,10 @@
 //!    edging that navigation asks for and that the inclination margins reachable from upright
 //!    allow (the controller's own margins, eq. 16 with the torso at its static optimum), and the
 //!    radius at which the edges' grip, `contact.lateral_friction` times the normal force, carries
-//!    the centrifugal force.
+//!    the centrifugal force;
+//! 4. from the second gate on, the pair starts up to `0.5 (v^2 / r) (t / 2)^2` wide of the
+//!    previous passing point: the distance the previous turn's acceleration carries the robot
+//!    over its lag behind the line, half the edge change's time `t`.
 //!
 //! A course is feasible when every pair's line fits within those turns; otherwise the first pair
 //! that does not is named, with the radius it needs against the robot's and what limits it.

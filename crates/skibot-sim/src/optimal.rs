@@ -44,7 +44,8 @@ pub(crate) fn deepest_edging(s: &Scenario, model: &RobotModel) -> f64 {
 /// model (the design, as its controllers know it): the carving radius at the deepest edging
 /// navigation asks for that the lower level's margins reachable from upright allow at that speed
 /// (eq. 16, the torso at its static optimum), and the edges' grip,
-/// `contact.lateral_friction` times the load; and the lower level's inclination slew rate.
+/// `contact.lateral_friction` times the load; the lower level's inclination slew rate; and, every
+/// `EDGE_CHANGE_STEP_MPS`, the time the path's curvature takes to change sides ([`edge_change_at`]).
 /// Navigation plans with it and the quickest line is bounded by it (the feasibility test works
 /// out the same limits per pair of gates, with the grip on that pair's slope).
 pub fn turn_limits(s: &Scenario, v_max: f64) -> TurnLimits {
@@ -71,8 +72,8 @@ pub fn turn_limits(s: &Scenario, v_max: f64) -> TurnLimits {
 }
 
 /// [`turn_limits`] up to [`TURN_LIMITS_MAX_MPS`], remembered for the process: the table depends
-/// only on the robot's own model, its controller, navigation's stance and deepest edging, the
-/// grip and gravity, not on the seed, so the runs of a sweep build it once. The key is those
+/// only on the robot's own model, its controller and its rate, navigation's stance and deepest
+/// edging, the grip and gravity, not on the seed, so the runs of a sweep build it once. The key is those
 /// sections of the scenario (as JSON), so any change to them builds it anew.
 pub fn turn_limits_remembered(s: &Scenario) -> TurnLimits {
     type Memo = std::collections::HashMap<String, TurnLimits>;

@@ -177,9 +177,10 @@ fn halving_the_physics_step_changes_the_run_little() {
     let (p8, t8, _) = divergence(&l8, &l16);
     println!("over {n} rows, against 16 sub-steps: 2 sub-steps {p2:.2e} m, {t2:.2e} rad; 4: {p4:.2e} m, {t4:.2e} rad; 8: {p8:.2e} m, {t8:.2e} rad");
     // stated tolerance, against the finest step: 5 mm of path (of 20 m) and 2 mrad of
-    // inclination over 8 s of carving with the default 2 sub-steps and with 4, 1 mm with 8, the
-    // finer step the nearer. Measured (9 points along each ski): 2.1 and 2.6 mm, 0.4 and
-    // 0.3 mrad, then 0.08 mm and 0.08 mrad; the path gains its error through the edge changes,
+    // inclination over 8 s of carving with the default 2 sub-steps and with 4, 1 mm with 8, and
+    // 8 nearer than either. Measured (9 points along each ski): 2.1 and 2.6 mm (4 sub-steps no
+    // nearer than 2), 0.4 and 0.3 mrad, then 0.08 mm and 0.08 mrad; the path gains its error
+    // through the edge changes,
     // where the curvature follows the inclination one for one (eq. 1 near upright), so a
     // fraction of a milliradian of inclination bends it; the inclination unit feels the
     // contacts' accelerations, which the step resolves

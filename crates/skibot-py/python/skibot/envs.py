@@ -22,7 +22,8 @@ Reward: metres closed toward the next gate's passing point (`navigation.line_cle
 beyond its fence's end on its side; after the last gate, metres toward the finish line), +10 for
 each gate passed, -2 per step for each 0.1
 of the true centre of pressure beyond 0.5 `b_sr` (the paper's half of the support), -50 for a
-fall. Terminated on a fall, leaving the slope, a gate left behind unpassed, or the finish;
+fall or for stopping once under way (below 0.2 m/s for 1 s after having gone faster: turned
+across the slope, the robot cannot start again). Terminated on a fall, stopping, leaving the slope, a gate left behind unpassed, or the finish;
 truncated at the scenario's duration. The reward reads the plant's truth (a training signal);
 the observation does not. Observation, action and reward are defined once, in Rust
 (`crates/skibot-py/src/slalom.rs`), for the single environment (a batch of one) and the
