@@ -88,21 +88,31 @@ pub fn turn_limits_remembered(s: &Scenario) -> TurnLimits {
         s.snow.gravity_mps2,
         s.rates.control_hz,
     ));
-    let Ok(key) = key else {
-        return turn_limits(s, TURN_LIMITS_MAX_MPS);
-    };
-    let memo = MEMO.get_or_init(Default::default);
+    match key {
+        Ok(key) => remembered(&MEMO, key, || turn_limits(s, TURN_LIMITS_MAX_MPS)),
+        Err(_) => turn_limits(s, TURN_LIMITS_MAX_MPS),
+    }
+}
+
+/// A process's memo of values by key: what `memo` holds for `key`, or `compute`'s, kept (at most
+/// [`REMEMBERED`] values, then it starts afresh); a poisoned lock computes it anew.
+fn remembered<T: Clone>(
+    memo: &'static std::sync::OnceLock<std::sync::Mutex<std::collections::HashMap<String, T>>>,
+    key: String,
+    compute: impl FnOnce() -> T,
+) -> T {
+    let memo = memo.get_or_init(Default::default);
     if let Some(found) = memo.lock().ok().and_then(|m| m.get(&key).cloned()) {
         return found;
     }
-    let limits = turn_limits(s, TURN_LIMITS_MAX_MPS);
+    let value = compute();
     if let Ok(mut m) = memo.lock() {
-        if m.len() >= REMEMBERED_LINES {
+        if m.len() >= REMEMBERED {
             m.clear();
         }
-        m.insert(key, limits.clone());
+        m.insert(key, value.clone());
     }
-    limits
+    value
 }
 
 /// How long the path's curvature takes to change from the tightest turn one way to the other's
@@ -308,8 +318,9 @@ const EDGE_CHANGE_STRETCH: [f64; 2] = [1.0, 2.0];
 /// The step a join is skied in, m.
 const ARC_STEP_M: f64 = 0.5;
 
-/// Most quickest lines [`optimal_line_remembered`] keeps (then it starts afresh).
-const REMEMBERED_LINES: usize = 64;
+/// Most values a memo of [`optimal_line_remembered`] or [`turn_limits_remembered`] keeps (then it
+/// starts afresh).
+const REMEMBERED: usize = 64;
 
 /// [`optimal_line`], remembered for the process where the slope is a plane: the line depends on
 /// the course, the robot's own model and the plane's slope, not on the seed's noise and bumps,
@@ -328,21 +339,10 @@ pub fn optimal_line_remembered(
             .ok()
             .map(|j| format!("{:016x} {j}", tan.to_bits()))
     });
-    let Some(key) = key else {
-        return optimal_line(s, terrain);
-    };
-    let memo = MEMO.get_or_init(Default::default);
-    if let Some(found) = memo.lock().ok().and_then(|m| m.get(&key).cloned()) {
-        return found;
+    match key {
+        Some(key) => remembered(&MEMO, key, || optimal_line(s, terrain)),
+        None => optimal_line(s, terrain),
     }
-    let line = optimal_line(s, terrain);
-    if let Ok(mut m) = memo.lock() {
-        if m.len() >= REMEMBERED_LINES {
-            m.clear();
-        }
-        m.insert(key, line.clone());
-    }
-    line
 }
 
 /// The quickest line through the scenario's gates on `terrain`.
