@@ -14,7 +14,7 @@ use skibot_sim::{Outcome, Scenario, Simulation};
 use crate::invalid;
 
 /// Observations per run.
-pub const OBS: usize = 13;
+pub const OBS: usize = 14;
 /// The action's curvature at +-1, 1/m.
 pub const MAX_CURVATURE: f64 = 0.15;
 /// The stance height at action 0, and its change at +-1, m.
@@ -36,6 +36,10 @@ struct Episode {
     /// slower again, s.
     moved: bool,
     stopped_since: Option<f64>,
+    /// The heading dead-reckoned from the lower level's reports (the path's curvature times
+    /// the GPS speed), rad, and the time of the last report, s.
+    heading: f64,
+    heard: Option<f64>,
     passed: usize,
     /// The run ended at the last step: the next step resets it (Gymnasium's next-step
     /// autoreset).
@@ -51,8 +55,9 @@ struct View {
     flip: bool,
 }
 
-/// What the upper level gets, as the environment's observation (see `envs.py`).
-fn observe(i: &UpperInput, view: View) -> [f32; OBS] {
+/// What the upper level gets, as the environment's observation (see `envs.py`); `heading` is
+/// its own dead-reckoned heading from the fall line.
+fn observe(i: &UpperInput, view: View, heading: f64) -> [f32; OBS] {
     let lo = &i.lower;
     let p = &i.perception;
     let tg = &p.target;
@@ -76,6 +81,7 @@ fn observe(i: &UpperInput, view: View) -> [f32; OBS] {
         } else {
             0.0
         },
+        heading,
     ];
     v.map(|x| {
         let x = x as f32;
@@ -141,6 +147,8 @@ impl Episode {
         self.finish_x = c.finish_x_m;
         self.moved = false;
         self.stopped_since = None;
+        self.heading = c.start_heading_deg.to_radians();
+        self.heard = None;
         self.inbox = inbox;
         self.seed = seed;
         self.ended = false;
@@ -179,8 +187,15 @@ impl Episode {
                 };
             }
             if let Some(i) = self.inbox.lock().ok().and_then(|mut b| b.take()) {
+                if let Some(t0) = self.heard {
+                    let turn = i.lower.curvature * i.gps_speed * (i.t - t0);
+                    if turn.is_finite() {
+                        self.heading = skibot_nav::wrap(self.heading + turn);
+                    }
+                }
+                self.heard = Some(i.t);
                 return Step {
-                    obs: observe(&i, view),
+                    obs: observe(&i, view, self.heading),
                     ..Default::default()
                 };
             }
@@ -278,6 +293,8 @@ impl SlalomBatch {
                 finish_x: 0.0,
                 moved: false,
                 stopped_since: None,
+                heading: 0.0,
+                heard: None,
                 passed: 0,
                 ended: false,
                 seed: 0,

@@ -138,13 +138,14 @@ def test_the_slalom_environment_passes_gymnasiums_checker():
         warnings.simplefilter("error")
         check_env(env.unwrapped)
     obs, info = env.reset(seed=2)
-    assert obs.shape == (13,) and obs.dtype == np.float32
+    assert obs.shape == (14,) and obs.dtype == np.float32
     img = env.render()
     assert img.shape == (200, 320, 3) and img.dtype == np.uint8 and img.std() > 1.0
     # a simple steering policy: toward a point beside the tracked gate, on the side the
     # observation says it is passed on; it passes gates, and the reward says so
-    total, done, info = 0.0, False, {}
+    total, done, info, headings = 0.0, False, {}, []
     while not done:
+        headings.append(obs[13])
         # (the distance is over perception.range_m, 20 m)
         bearing, dist, seen, side = obs[8], 20.0 * obs[9], obs[10], obs[12]
         aim = bearing + side * np.arctan2(0.8, max(dist, 1.0)) if seen > 0 else 0.0
@@ -153,6 +154,8 @@ def test_the_slalom_environment_passes_gymnasiums_checker():
         total += r
         done = term or trunc
     assert info["gates_passed"] >= 2 and total > 40.0, (info, total)
+    # the dead-reckoned heading follows the slalom: both ways of the fall line, never across it
+    assert min(headings) < -0.1 and max(headings) > 0.1 and max(map(abs, headings)) < 1.2, headings
     # the same seed, the same episode
     o1, _ = env.reset(seed=9)
     o2, _ = env.reset(seed=9)
@@ -165,7 +168,7 @@ def test_the_vectorised_slalom_steps_runs_as_the_single_environment_does():
     n = 4
     venv = gym.make_vec("skibot/Slalom-v0", num_envs=n, vectorization_mode="vector_entry_point")
     obs, _ = venv.reset(seed=20)
-    assert obs.shape == (n, 13)
+    assert obs.shape == (n, 14)
     singles = [gym.make("skibot/Slalom-v0") for _ in range(n)]
     for k, e in enumerate(singles):
         o, _ = e.reset(seed=20 + k)

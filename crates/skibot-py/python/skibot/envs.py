@@ -16,6 +16,7 @@ report and perception, never the plant's truth):
 | 8-10 | the tracked gate: bearing (rad), distance over perception's range (`perception.range_m`), confidence |
 | 11 | gates seen in the frame, over 4 |
 | 12 | the side the tracked gate is passed on: +1 at larger `y` than its fence (red, or blue with `course.flip_sides`), -1 at smaller, 0 when it is lost |
+| 13 | the heading from the fall line the upper level dead-reckons (the reported path curvature times the GPS speed, from the start's heading), rad |
 
 Action in [-1, 1]^2: curvature `a0 * max_curvature` (0.15 1/m), stance height `0.30 + 0.04 a1` m.
 Reward: metres closed toward the next gate's passing point (`navigation.line_clearance_m`
@@ -40,7 +41,7 @@ from . import Sim, _overrides
 from ._skibot import OBS_BOUND, SLALOM_MAX_CURVATURE as MAX_CURVATURE, SLALOM_STANCE as STANCE
 from ._skibot import SlalomBatch
 
-OBS = 13
+OBS = 14
 
 
 def _env_overrides(overrides):
