@@ -26,8 +26,9 @@ pub const OBS_BOUND: f32 = 1e3;
 struct Episode {
     sim: Option<Simulation>,
     inbox: Inbox,
-    /// Each gate's line down the slope, m, and the point beside it the reward leads to.
-    gates: Vec<(f64, [f64; 2])>,
+    /// The point beside each gate's fence that the reward leads to (on the gate's line down
+    /// the slope), m.
+    gates: Vec<[f64; 2]>,
     /// How far the robot is from the next gate's point (the finish line's distance after the
     /// last), m.
     to_go: f64,
@@ -112,7 +113,7 @@ impl Episode {
     /// The distance from `p` to gate `next`'s point, or after the last gate to the finish line.
     fn distance_to_go(&self, next: usize, p: [f64; 2]) -> f64 {
         match self.gates.get(next) {
-            Some((_, q)) => (q[0] - p[0]).hypot(q[1] - p[1]),
+            Some(q) => (q[0] - p[0]).hypot(q[1] - p[1]),
             None => (self.finish_x - p[0]).max(0.0),
         }
     }
@@ -138,10 +139,7 @@ impl Episode {
             .iter()
             .map(|g| {
                 let off = 0.5 * c.gate_width_m + clearance;
-                (
-                    g.x_m,
-                    [g.x_m, g.y_m + g.color.passing_side(c.flip_sides) * off],
-                )
+                [g.x_m, g.y_m + g.color.passing_side(c.flip_sides) * off]
             })
             .collect();
         self.finish_x = c.finish_x_m;
@@ -231,7 +229,7 @@ impl Episode {
         let ratio = r.truth.cop_ratio();
         st.reward -= 20.0 * (ratio - 0.5).max(0.0);
         // a gate left behind unpassed ends the episode
-        let behind = self.gates.iter().filter(|g| g.0 < x - 1.0).count();
+        let behind = self.gates.iter().filter(|g| g[0] < x - 1.0).count();
         if behind > passed {
             st.terminated = true;
         }
