@@ -212,17 +212,15 @@ impl Detector {
     /// row: a quarter of the image tells the snow's colour as well as all of it).
     fn white(&self, img: &Image) -> [f32; 3] {
         let (w, h) = (img.width, img.height);
-        let sample = || {
-            (0..h)
-                .step_by(2)
-                .flat_map(move |y| (0..w).step_by(2).map(move |x| y * w + x))
-        };
+        // every other pixel of every other row
+        let rows = || img.rgb.chunks_exact(w.max(1)).take(h).step_by(2);
         let mut bright = [0u32; 766];
         let mut n = 0u64;
-        for i in sample() {
-            let px = img.rgb[i];
-            bright[px[0] as usize + px[1] as usize + px[2] as usize] += 1;
-            n += 1;
+        for row in rows() {
+            for px in row.iter().step_by(2) {
+                bright[px[0] as usize + px[1] as usize + px[2] as usize] += 1;
+            }
+            n += row.len().div_ceil(2) as u64;
         }
         let want = (self.p.white_quantile.clamp(0.0, 1.0) * n as f64) as u64;
         let (mut acc, mut cut) = (0u64, 765usize);
@@ -235,13 +233,14 @@ impl Detector {
         }
         let mut hist = [[0u32; 256]; 3];
         let mut count = 0u64;
-        for i in sample() {
-            let px = img.rgb[i];
-            if px[0] as usize + px[1] as usize + px[2] as usize >= cut {
-                for k in 0..3 {
-                    hist[k][px[k] as usize] += 1;
+        for row in rows() {
+            for px in row.iter().step_by(2) {
+                if px[0] as usize + px[1] as usize + px[2] as usize >= cut {
+                    for k in 0..3 {
+                        hist[k][px[k] as usize] += 1;
+                    }
+                    count += 1;
                 }
-                count += 1;
             }
         }
         let lin = linear_table();
@@ -279,14 +278,29 @@ impl Detector {
             }
         }
         let t = &self.gain;
-        for ((px, cb), cr) in img.rgb.iter().zip(blue.iter_mut()).zip(red.iter_mut()) {
-            let r = t[0][px[0] as usize];
-            let gg = t[1][px[1] as usize];
-            let b = t[2][px[2] as usize];
-            let inv = 1.0 / (r + gg + b + 1e-4);
-            *cb = (b - r.max(gg)) * inv;
-            let red_c = (r - gg.max(b)) * inv;
-            *cr = if (gg - b) * inv < orange { red_c } else { -1.0 };
+        // in blocks: the look-ups first, then the arithmetic, which the compiler vectorises
+        const B: usize = 64;
+        let mut lin_px = [[0f32; B]; 3];
+        for ((px, cb), cr) in img
+            .rgb
+            .chunks(B)
+            .zip(blue.chunks_mut(B))
+            .zip(red.chunks_mut(B))
+        {
+            let m = px.len();
+            for (k, p) in px.iter().enumerate() {
+                lin_px[0][k] = t[0][p[0] as usize];
+                lin_px[1][k] = t[1][p[1] as usize];
+                lin_px[2][k] = t[2][p[2] as usize];
+            }
+            let [rs, gs, bs] = &lin_px;
+            for k in 0..m {
+                let (r, gg, b) = (rs[k], gs[k], bs[k]);
+                let inv = 1.0 / (r + gg + b + 1e-4);
+                cb[k] = (b - r.max(gg)) * inv;
+                let red_c = (r - gg.max(b)) * inv;
+                cr[k] = if (gg - b) * inv < orange { red_c } else { -1.0 };
+            }
         }
     }
 
@@ -342,12 +356,15 @@ impl Detector {
                         while x < bb.x1 {
                             // the next pixel above the level in this row of the parent
                             let row = &self.chroma[cls][y * w + x..y * w + bb.x1];
-                            let Some(k) = row.iter().position(|&v| v > t) else {
+                            let Some(k) = first(row, |v| v > t) else {
                                 break;
                             };
                             x += k;
                             let i = y * w + x;
-                            x += 1;
+                            // the run above the level from here is one component's: the
+                            // search goes on past its end
+                            x += first(&self.chroma[cls][i..y * w + bb.x1], |v| v <= t)
+                                .unwrap_or(bb.x1 - x);
                             if self.stamp[i] >= base {
                                 continue;
                             }
@@ -421,7 +438,10 @@ impl Detector {
         Some((xf as usize, yf as usize, u - xf, v - yf))
     }
 
-    /// Stage 3: the component of pixels above `t` from `start`, stamped `id`.
+    /// Stage 3: the component of pixels above `t` from `start` (4-connected), stamped `id`,
+    /// filled a row's run at a time: each run is stamped and measured at once (its extent in
+    /// the turned image is at its ends, the turn being monotonic along a row), and the rows
+    /// above and below it searched for the runs it touches.
     fn fill(&mut self, cls: usize, start: usize, t: f32, id: u32, w: usize, h: usize) -> Blob {
         let mut blob = Blob {
             bbox: Bbox {
@@ -436,39 +456,66 @@ impl Detector {
             b: [f64::INFINITY, f64::NEG_INFINITY],
             chroma_sum: 0.0,
         };
+        let [sr, cr, cx, cy] = self.roll;
+        let turn = |x: usize, y: usize| {
+            let (u, v) = (x as f64 + 0.5 - cx, y as f64 + 0.5 - cy);
+            (cr * u - sr * v, sr * u + cr * v)
+        };
         let c = &self.chroma[cls];
-        self.stack.clear();
-        self.stack.push(start);
-        self.stamp[start] = id;
-        while let Some(i) = self.stack.pop() {
+        let stamp = &mut self.stamp;
+        let stack = &mut self.stack;
+        stack.clear();
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            if stamp[i] == id {
+                continue;
+            }
             let (x, y) = (i % w, i / w);
-            let (a, b) = self.turn(x, y);
-            blob.pixels += 1;
-            blob.chroma_sum += c[i] as f64;
-            blob.a = [blob.a[0].min(a), blob.a[1].max(a)];
-            blob.b = [blob.b[0].min(b), blob.b[1].max(b)];
-            blob.bbox.x0 = blob.bbox.x0.min(x);
+            let row = y * w;
+            // the run through (x, y)
+            let (mut x0, mut x1) = (x, x + 1);
+            while x0 > 0 && c[row + x0 - 1] > t && stamp[row + x0 - 1] != id {
+                x0 -= 1;
+            }
+            while x1 < w && c[row + x1] > t && stamp[row + x1] != id {
+                x1 += 1;
+            }
+            let mut sum = 0f64;
+            for (s, v) in stamp[row + x0..row + x1]
+                .iter_mut()
+                .zip(&c[row + x0..row + x1])
+            {
+                *s = id;
+                sum += *v as f64;
+            }
+            // (a sum of values between 2^-5 and 1, as above the default levels, is exact in
+            // f64: the same as pixel by pixel)
+            blob.chroma_sum += sum;
+            blob.pixels += x1 - x0;
+            let (a0, b0) = turn(x0, y);
+            let (a1, b1) = turn(x1 - 1, y);
+            blob.a = [blob.a[0].min(a0.min(a1)), blob.a[1].max(a0.max(a1))];
+            blob.b = [blob.b[0].min(b0.min(b1)), blob.b[1].max(b0.max(b1))];
+            blob.bbox.x0 = blob.bbox.x0.min(x0);
             blob.bbox.y0 = blob.bbox.y0.min(y);
-            blob.bbox.x1 = blob.bbox.x1.max(x + 1);
+            blob.bbox.x1 = blob.bbox.x1.max(x1);
             blob.bbox.y1 = blob.bbox.y1.max(y + 1);
-            blob.edge |= x == 0 || y == 0 || x + 1 == w || y + 1 == h;
-            let mut push = |j: usize| {
-                if c[j] > t && self.stamp[j] != id {
-                    self.stamp[j] = id;
-                    self.stack.push(j);
+            blob.edge |= x0 == 0 || y == 0 || x1 == w || y + 1 == h;
+            // the runs of the rows above and below that touch this one
+            for ny in [y.wrapping_sub(1), y + 1] {
+                if ny >= h {
+                    continue;
                 }
-            };
-            if x > 0 {
-                push(i - 1);
-            }
-            if x + 1 < w {
-                push(i + 1);
-            }
-            if y > 0 {
-                push(i - w);
-            }
-            if y + 1 < h {
-                push(i + w);
+                let nrow = ny * w;
+                let mut inside = false;
+                for nx in x0..x1 {
+                    let j = nrow + nx;
+                    let open = c[j] > t && stamp[j] != id;
+                    if open && !inside {
+                        stack.push(j);
+                    }
+                    inside = open;
+                }
             }
         }
         blob
@@ -825,6 +872,25 @@ impl Detector {
     }
 }
 
+/// The first of `row` for which `test` holds, looked for 16 at a time (a search the compiler
+/// vectorises).
+#[inline(always)]
+fn first(row: &[f32], test: impl Fn(f32) -> bool) -> Option<usize> {
+    let mut chunks = row.chunks_exact(16);
+    let mut at = 0;
+    for c in &mut chunks {
+        if c.iter().fold(false, |any, &v| any | test(v)) {
+            return c.iter().position(|&v| test(v)).map(|k| at + k);
+        }
+        at += 16;
+    }
+    chunks
+        .remainder()
+        .iter()
+        .position(|&v| test(v))
+        .map(|k| at + k)
+}
+
 /// Draws each detection's rectangle into `img` (yellow for blue fences, green for red ones),
 /// with a cross at its centre.
 pub fn annotate(img: &mut Image, detections: &[Detection]) {
@@ -880,6 +946,101 @@ mod tests {
     use super::*;
     use crate::camera::{CameraParams, Pose};
     use crate::srgb;
+
+    /// The run-at-a-time fill measures each component as the definition does, pixel by
+    /// pixel: the same pixels stamped, count, bounding box, edge, extents in the turned
+    /// image and chromaticity sum, on random fields at several rolls.
+    #[test]
+    fn the_fill_measures_each_component_as_pixel_by_pixel() {
+        let (w, h) = (37usize, 23usize);
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for trial in 0..40 {
+            let mut det = Detector::new(&DetectorParams::default());
+            let roll = -0.6 + 0.03 * trial as f64;
+            det.roll = [roll.sin(), roll.cos(), 18.3, 11.7];
+            det.dims = (w, h);
+            // blobs of every shape: a smooth field plus noise, thresholded
+            let field: Vec<f32> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f32, (i / w) as f32);
+                    0.3 * ((x * 0.4 + trial as f32).sin() * (y * 0.5).cos()) + 0.4 * next()
+                })
+                .collect();
+            det.chroma = [field.clone(), field.clone()];
+            det.stamp = vec![0; w * h];
+            let t = 0.2f32;
+            let mut id = 0;
+            for start in 0..w * h {
+                if field[start] <= t || det.stamp[start] != 0 {
+                    continue;
+                }
+                id += 1;
+                let blob = det.fill(0, start, t, id, w, h);
+                // the definition: every 4-connected pixel above t, one at a time
+                let mut seen = vec![false; w * h];
+                let mut todo = vec![start];
+                seen[start] = true;
+                let (mut n, mut sum, mut edge) = (0usize, 0f64, false);
+                let (mut a, mut b) = (
+                    [f64::INFINITY, -f64::INFINITY],
+                    [f64::INFINITY, -f64::INFINITY],
+                );
+                let mut bb = [usize::MAX, usize::MAX, 0, 0];
+                while let Some(i) = todo.pop() {
+                    let (x, y) = (i % w, i / w);
+                    assert_eq!(det.stamp[i], id, "pixel {x},{y} of component {id} stamped");
+                    n += 1;
+                    sum += field[i] as f64;
+                    let (u, v) = det.turn(x, y);
+                    a = [a[0].min(u), a[1].max(u)];
+                    b = [b[0].min(v), b[1].max(v)];
+                    bb = [
+                        bb[0].min(x),
+                        bb[1].min(y),
+                        bb[2].max(x + 1),
+                        bb[3].max(y + 1),
+                    ];
+                    edge |= x == 0 || y == 0 || x + 1 == w || y + 1 == h;
+                    let mut near = vec![];
+                    if x > 0 {
+                        near.push(i - 1);
+                    }
+                    if x + 1 < w {
+                        near.push(i + 1);
+                    }
+                    if y > 0 {
+                        near.push(i - w);
+                    }
+                    if y + 1 < h {
+                        near.push(i + w);
+                    }
+                    for j in near {
+                        if field[j] > t && !seen[j] {
+                            seen[j] = true;
+                            todo.push(j);
+                        }
+                    }
+                }
+                let stamped = det.stamp.iter().filter(|&&s| s == id).count();
+                assert_eq!(
+                    (blob.pixels, stamped),
+                    (n, n),
+                    "component {id}, trial {trial}"
+                );
+                assert_eq!(blob.chroma_sum, sum);
+                assert_eq!((blob.a, blob.b, blob.edge), (a, b, edge));
+                let bbox = blob.bbox;
+                assert_eq!([bbox.x0, bbox.y0, bbox.x1, bbox.y1], bb);
+            }
+            assert!(id > 3, "trial {trial} has components to fill: {id}");
+        }
+    }
 
     /// A navy panel `[x0, x1] x [y0, y1]` (px, continuous) on white snow, each pixel the part
     /// of it the panel covers mixed in linear light.
