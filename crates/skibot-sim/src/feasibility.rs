@@ -2,9 +2,9 @@
 //!
 //! From the robot's own model (the design, as its navigation knows it), per pair of consecutive
 //! gates:
-//! 1. the speed it will have there: from the start speed, the slope's gain along the course less
-//!    snow friction and air drag (no turning losses, so the speed is an upper bound and the test
-//!    errs on the safe side);
+//! 1. the speed it will have there: from the start speed, the slope's gain along the line less
+//!    snow friction over the line's length and air drag (no turning losses, so the speed is an
+//!    upper bound and the test errs on the safe side);
 //! 2. the line navigation skis: passing points `navigation.line_clearance_m` beyond each fence's
 //!    end (or, where that line is tighter than the robot turns, `min_line_clearance_m`, as
 //!    navigation narrows it), joined by two opposite arcs with an edge change between them, run
@@ -19,15 +19,55 @@
 //!    previous passing point: the distance the previous turn's acceleration carries the robot
 //!    over its lag behind the line, half the edge change's time `t`.
 //!
-//! A course is feasible when every pair's line fits within those turns; otherwise the first pair
-//! that does not is named, with the radius it needs against the robot's and what limits it.
+//! 5. the robot gets to the finish: along the line's own length (longer than the chord, so
+//!    more friction), with no turning losses, it must not stop (the slope's pull short of the
+//!    snow's friction and drag) and must reach the finish line within the run's
+//!    `sim.duration_s`.
+//!
+//! A course is feasible when every pair's line fits within those turns and the finish is
+//! reached in time; otherwise the first pair that does not fit is named, with the radius it
+//! needs against the robot's and what limits it, or why the robot does not get there.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use skibot_control::LowLevelController;
 use skibot_model::RobotModel;
 use skibot_world::{Gate, Terrain};
 
 use crate::Scenario;
+
+/// The test's allowances (scenario section `[feasibility]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeasibilityParams {
+    /// How much longer than its line (two opposite arcs between passing points) the robot's way
+    /// is, where the test reckons whether it stops and when it reaches the finish (1.035: on
+    /// tuning seeds the robot's way from the start to the last gate was up to 3.3 % longer than
+    /// its line, median 1.5-2.0 %, on generated courses on 6 and 7 degrees, seeds 500-529, and
+    /// the default course, 500-519; docs/model.md, Courses). Near the slope where the pull
+    /// barely exceeds the friction, the friction over those extra metres is what stops the
+    /// robot.
+    pub path_allowance: f64,
+}
+
+impl Default for FeasibilityParams {
+    fn default() -> Self {
+        Self {
+            path_allowance: 1.035,
+        }
+    }
+}
+
+impl FeasibilityParams {
+    /// Validates every field, naming it under `prefix`.
+    pub fn check(&self, prefix: &str, c: &mut skibot_model::Checker) {
+        c.within(
+            &format!("{prefix}.path_allowance"),
+            self.path_allowance,
+            1.0,
+            3.0,
+        );
+    }
+}
 
 /// What limits the robot's tightest turn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -60,6 +100,12 @@ pub struct PairFeasibility {
     /// distance the previous turn's acceleration carries it over its lag behind the line
     /// (half the edge change's time), `0.5 (v^2 / r) (t / 2)^2`.
     pub allowance_m: f64,
+    /// Length of the line from the previous passing point (two opposite arcs), m.
+    pub line_m: f64,
+    /// When the robot reaches the gate's passing point as the test reckons it, s from the
+    /// start: along its lines from the start, each `feasibility.path_allowance` times as long,
+    /// with the friction, drag and slope there and no turning losses.
+    pub arrival_s: f64,
     /// Whether the pair can be skied.
     pub feasible: bool,
 }
@@ -75,17 +121,45 @@ pub struct Feasibility {
     pub pairs: Vec<PairFeasibility>,
 }
 
-/// Speed after `dist` metres along a slope of `slope` (rad) from speed `v0`, with friction
-/// coefficient `mu` and drag `k v^2` per unit mass (integrated in 0.5 m steps).
-fn speed_after(v0: f64, dist: f64, slope: f64, mu: f64, k: f64, g: f64) -> f64 {
+/// What running straight along a stretch gives: the speed at its end, the time it takes and
+/// how far the robot gets (all of it unless it stops on the way).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Stretch {
+    speed: f64,
+    time: f64,
+    reached: f64,
+}
+
+/// The speed after `dist` metres along a slope of `slope` (rad) from speed `v0`, with friction
+/// coefficient `mu` and drag `k v^2` per unit mass (integrated in 0.5 m steps), the time it
+/// takes (each step at its mean speed) and where the robot stops, if it does: where the speed
+/// falls to nothing.
+fn run_along(v0: f64, dist: f64, slope: f64, mu: f64, k: f64, g: f64) -> Stretch {
     let mut v2 = v0 * v0;
     let steps = (dist / 0.5).ceil().max(1.0) as usize;
     let ds = dist / steps as f64;
-    for _ in 0..steps {
+    let mut time = 0.0;
+    for i in 0..steps {
         let a = g * (slope.sin() - mu * slope.cos()) - k * v2;
-        v2 = (v2 + 2.0 * a * ds).max(0.0);
+        let next = (v2 + 2.0 * a * ds).max(0.0);
+        let mean = 0.5 * (v2.sqrt() + next.sqrt());
+        if next <= 0.0 || mean <= 0.0 {
+            // it stops within this step: from v to 0 at the deceleration a over v^2 / (2 |a|)
+            let last = if a < 0.0 { v2 / (-2.0 * a) } else { 0.0 };
+            return Stretch {
+                speed: 0.0,
+                time: f64::INFINITY,
+                reached: i as f64 * ds + last.min(ds),
+            };
+        }
+        time += ds / mean;
+        v2 = next;
     }
-    v2.sqrt()
+    Stretch {
+        speed: v2.sqrt(),
+        time,
+        reached: dist,
+    }
 }
 
 /// Lateral reach over `dx` along the course of two opposite arcs of radius `r` joined by a
@@ -117,11 +191,16 @@ fn lateral_reach(dx: f64, r: f64, lt: f64) -> f64 {
 /// One pair tried with one passing point: the result, and what the next pair starts from.
 struct PairTry {
     pair: PairFeasibility,
-    /// The passing point tried, and the speed expected there.
+    /// The passing point tried, and the speed expected there (for the turns, and along the
+    /// robot's way).
     p: [f64; 2],
     v_end: f64,
     /// How wide of its line the robot may pass this pair's gate, m.
     late_next: f64,
+    /// Running the line from the previous passing point, its length, m, and the allowance on it.
+    run: Stretch,
+    line: f64,
+    allowance: f64,
     /// For the reason: the fence clearance tried, the across distance needed and reached.
     clearance: f64,
     dx: f64,
@@ -163,7 +242,8 @@ impl<'a> Assessor<'a> {
 
     /// The pair from `prev` (speed `v`) to gate `gate`'s passing point `clearance` beyond its
     /// fence's end, the robot arriving there up to `late` wide of it (after the first gate).
-    fn pair(&self, gate: usize, prev: [f64; 2], v: f64, clearance: f64, late: f64) -> PairTry {
+    fn pair(&self, gate: usize, prev: [f64; 2], v: [f64; 2], clearance: f64, late: f64) -> PairTry {
+        let [v, v_way] = v;
         let (s, terrain, model, controller) = (self.s, self.terrain, &self.model, &self.controller);
         let (lc, max_edge, g, k_drag) = (self.lc, self.max_edge, self.g, self.k_drag);
         let c = &s.course;
@@ -174,9 +254,27 @@ impl<'a> Assessor<'a> {
         // the slope along the pair (the base surface's fall between the two points)
         let h0 = terrain.base_height(prev[0], prev[1]);
         let h1 = terrain.base_height(p[0], p[1]);
+        let (mu, drop) = (s.snow.friction, h0 - h1);
+        let along = |v: f64, len: f64| {
+            let slope = (drop / len).clamp(-1.0, 1.0).asin();
+            run_along(v, len, slope, mu, k_drag, g)
+        };
+        // the speed for the turns: along the straight chord (the least friction, so the most
+        // speed)
         let chord = (dx * dx + (p[1] - prev[1]).powi(2)).sqrt().max(1e-6);
-        let slope = ((h0 - h1) / chord).clamp(-1.0, 1.0).asin();
-        let v_end = speed_after(v, chord, slope, s.snow.friction, k_drag, g);
+        let slope = (drop / chord).clamp(-1.0, 1.0).asin();
+        let v_end = along(v, chord).speed;
+        // whether and when the robot gets there: along the line's own length, two opposite
+        // arcs each turning by b = 2 atan(dy / dx) from the fall line's heading and back,
+        // dx b / sin(b) (near the slope where the pull barely exceeds the friction, the friction
+        // over the longer way is what stops the robot)
+        let b = 2.0 * ((p[1] - prev[1]).abs() / dx.max(1e-6)).atan();
+        let line = if b > 1e-9 {
+            (dx.max(1e-6) * b / b.sin()).max(chord)
+        } else {
+            chord
+        };
+        let run = along(v_way, line * s.feasibility.path_allowance);
         let v_turn = v.max(v_end);
         // the robot's tightest turn at that speed, each way; the worse of the two, since a
         // slalom turns both ways
@@ -242,8 +340,15 @@ impl<'a> Assessor<'a> {
                 limit,
                 edge_change_m: lt,
                 allowance_m: late,
-                feasible: dx > 0.0 && reach_y >= dy,
+                line_m: line,
+                arrival_s: run.time,
+                feasible: dx > 0.0
+                    && reach_y >= dy
+                    && run.reached >= line * s.feasibility.path_allowance,
             },
+            run,
+            line,
+            allowance: s.feasibility.path_allowance,
             p,
             v_end,
             late_next,
@@ -266,6 +371,12 @@ impl PairTry {
         };
         if self.dx <= 0.0 {
             format!("gate {i} is not below the one before it")
+        } else if self.run.reached < self.line * self.allowance {
+            format!(
+                "the robot stops about {:.1} m before gate {i}: along its line, taken {} times as long for the way it skis (feasibility.path_allowance), the slope's pull falls short of the snow's friction and drag, even with no turning losses",
+                self.line * self.allowance - self.run.reached,
+                self.allowance
+            )
         } else {
             format!(
                 "gate {i}: the line from the previous passing point needs {:.2} m across in {:.1} m at up to {:.1} m/s (passing the fence's end {:.2} m off, starting up to {:.2} m wide); turns of {:.1} m ({what}) with a {:.1} m edge change reach {:.2} m",
@@ -291,10 +402,11 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
     );
     let c = &s.course;
     let mut prev = [c.start_x_m, c.start_y_m];
-    let mut v = c.start_speed_mps;
+    let mut v = [c.start_speed_mps; 2];
     let mut late = 0.0;
     let mut pairs = Vec::with_capacity(gates.len());
     let mut reason = String::new();
+    let mut time = 0.0;
     for i in 0..gates.len() {
         let mut t = assessor.pair(i, prev, v, wide, late);
         if !t.pair.feasible && near < wide {
@@ -304,9 +416,36 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
         if !t.pair.feasible && reason.is_empty() {
             reason = t.reason();
         }
+        time += t.pair.arrival_s;
+        t.pair.arrival_s = time;
         prev = t.p;
-        v = t.v_end;
+        v = [t.v_end, t.run.speed];
         pairs.push(t.pair);
+    }
+    // on to the finish line, straight down from the last passing point, within the run's time
+    let allowance = s.feasibility.path_allowance;
+    if reason.is_empty() {
+        let end = [c.finish_x_m, prev[1]];
+        let dist = (end[0] - prev[0]).max(0.0);
+        if dist > 0.0 {
+            let fall = terrain.base_height(prev[0], prev[1]) - terrain.base_height(end[0], end[1]);
+            let slope = (fall / (dist * allowance)).clamp(-1.0, 1.0).asin();
+            let (mu, k, g) = (s.snow.friction, assessor.k_drag, assessor.g);
+            let run = run_along(v[1], dist * allowance, slope, mu, k, g);
+            if run.reached < dist * allowance {
+                reason = format!(
+                    "the robot stops about {:.1} m before the finish: straight down, the way taken {allowance} times as long (feasibility.path_allowance), the slope's pull falls short of the snow's friction and drag",
+                    dist * allowance - run.reached
+                );
+            }
+            time += run.time;
+        }
+    }
+    if reason.is_empty() && time > s.sim.duration_s {
+        reason = format!(
+            "the finish is {time:.1} s away (along the lines, taken {allowance} times as long for the way the robot skis, feasibility.path_allowance, with no turning losses), beyond the run's sim.duration_s = {:.1} s",
+            s.sim.duration_s
+        );
     }
     Some(Feasibility {
         feasible: reason.is_empty(),
@@ -335,11 +474,43 @@ mod tests {
     #[test]
     fn the_speed_grows_down_a_slope_and_settles_at_the_drag_limit() {
         let g = 9.81;
-        let v = speed_after(2.0, 60.0, 7f64.to_radians(), 0.09, 0.004, g);
+        let speed = |v0: f64, d: f64| run_along(v0, d, 7f64.to_radians(), 0.09, 0.004, g).speed;
+        let v = speed(2.0, 60.0);
         assert!(v > 4.0 && v < 8.0, "{v}");
         let terminal =
             ((g * (7f64.to_radians().sin() - 0.09 * 7f64.to_radians().cos())) / 0.004).sqrt();
-        let far = speed_after(2.0, 5000.0, 7f64.to_radians(), 0.09, 0.004, g);
+        let far = speed(2.0, 5000.0);
         assert!((far - terminal).abs() < 1e-3 * terminal);
+    }
+
+    #[test]
+    fn a_slope_short_of_the_friction_stops_the_robot_where_its_speed_runs_out() {
+        let (g, mu) = (9.81, 0.09);
+        // tan(5 deg) = 0.087 < 0.09: it slows down; without drag it stops after
+        // v0^2 / (2 g (mu cos - sin))
+        let slope = 5f64.to_radians();
+        let decel = g * (mu * slope.cos() - slope.sin());
+        let stop = 4.0 / (2.0 * decel);
+        let run = run_along(2.0, 2.0 * stop, slope, mu, 0.0, g);
+        assert_eq!(run.speed, 0.0);
+        assert!(run.time.is_infinite());
+        assert!(
+            (run.reached - stop).abs() < 0.5,
+            "{} against {stop}",
+            run.reached
+        );
+        // short of that it gets there, in about the time of the constant deceleration
+        let half = run_along(2.0, 0.5 * stop, slope, mu, 0.0, g);
+        assert_eq!(half.reached, 0.5 * stop);
+        let v1 = (4.0 - 2.0 * decel * 0.5 * stop).sqrt();
+        let expect = (2.0 - v1) / decel;
+        assert!(
+            (half.time - expect).abs() < 0.02 * expect,
+            "{} against {expect}",
+            half.time
+        );
+        // on 7 degrees it runs on: 60 m in under 60 m / 2 m/s
+        let on = run_along(2.0, 60.0, 7f64.to_radians(), mu, 0.004, g);
+        assert!(on.reached == 60.0 && on.time < 30.0 && on.time > 60.0 / on.speed);
     }
 }

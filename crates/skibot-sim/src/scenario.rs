@@ -132,6 +132,8 @@ pub struct Scenario {
     pub lower: skibot_control::LowerParams,
     /// The time-optimal yardstick.
     pub optimal: crate::optimal::OptimalParams,
+    /// The course feasibility test's allowances.
+    pub feasibility: crate::feasibility::FeasibilityParams,
 }
 
 /// The built-in scenarios (`preset = "..."` in a scenario file, `--preset` on the command line).
@@ -207,6 +209,7 @@ impl Scenario {
             faults: Default::default(),
             lower: Default::default(),
             optimal: crate::optimal::OptimalParams::default(),
+            feasibility: crate::feasibility::FeasibilityParams::default(),
         }
     }
 
@@ -511,6 +514,7 @@ impl Scenario {
         self.programme.check("programme", &mut c);
         self.navigation.check("navigation", &mut c);
         self.optimal.check("optimal", &mut c);
+        self.feasibility.check("feasibility", &mut c);
         self.perception.check("perception", &mut c);
         self.check_vision(&mut c);
         if self.upper == Upper::Navigation && self.course.gates.is_empty() {
@@ -694,6 +698,10 @@ mod tests {
             ("[rates]\ncontrol_hz = 0.0\n", "rates.control_hz"),
             ("[sensors]\ngps_rate_hz = 0.0\n", "sensors.gps_rate_hz"),
             ("[sim]\nsubsteps = 0\n", "sim.substeps"),
+            (
+                "[feasibility]\npath_allowance = 0.9\n",
+                "feasibility.path_allowance",
+            ),
             ("seed = -3\n", "seed"),
         ];
         for (text, needle) in cases {

@@ -303,6 +303,39 @@ fn the_feasibility_test_follows_the_robots_turns_at_its_speeds() {
 }
 
 #[test]
+fn a_course_the_robot_cannot_get_down_in_time_is_not_feasible() {
+    // 5 degrees against the snow's 0.09: it slows down and stops on the way, as the test says
+    let (summary, _) = run(&Scenario::from_toml("[terrain]\nslope_deg = 5.0\n", "flat").unwrap());
+    let why = summary.course_infeasible_reason.clone().unwrap_or_default();
+    assert_eq!(summary.course_feasible, Some(false), "{why}");
+    assert!(
+        why.contains("stops") && why.contains("path_allowance"),
+        "{why}"
+    );
+    assert_eq!(summary.outcome, Outcome::Timeout);
+    assert!(summary.gates_passed < 4);
+    // 5.5 degrees: too slow for the run's 40 s as the test reckons it (the robot itself takes
+    // about 37 s: the test errs on the safe side); with a minute allowed, feasible and skied
+    let (summary, _) = run(&Scenario::from_toml("[terrain]\nslope_deg = 5.5\n", "slow").unwrap());
+    let why = summary.course_infeasible_reason.clone().unwrap_or_default();
+    assert_eq!(summary.course_feasible, Some(false), "{why}");
+    assert!(why.contains("sim.duration_s"), "{why}");
+    let (summary, _) = run(&Scenario::from_toml(
+        "[terrain]\nslope_deg = 5.5\n[sim]\nduration_s = 60.0\n",
+        "slow",
+    )
+    .unwrap());
+    assert_eq!(
+        summary.course_feasible,
+        Some(true),
+        "{:?}",
+        summary.course_infeasible_reason
+    );
+    assert_eq!(summary.outcome, Outcome::Finished);
+    assert_eq!(summary.gates_passed, 4);
+}
+
+#[test]
 fn the_generator_makes_feasible_and_infeasible_courses() {
     let base = Scenario::from_toml("[course.generator]\ngates = 6\n", "gen").unwrap();
     let (mut yes, mut no) = (0, 0);

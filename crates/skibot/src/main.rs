@@ -499,9 +499,9 @@ fn with_scene<R>(
     })
 }
 
-/// `export gltf DIR`: the run as binary glTF.
 /// The course's feasibility for the scenario's robot (`scenario check`): the verdict, why not,
-/// and each pair of gates with the speed, the radius its line needs and the robot's.
+/// and each pair of gates with when the robot gets there as the test reckons, the speed, the radius its
+/// line needs and the robot's.
 fn print_feasibility(s: &Scenario, terrain: &skibot_world::Terrain) {
     let Some(f) = skibot_sim::feasibility::assess(s, terrain) else {
         println!("course: no gates");
@@ -513,12 +513,13 @@ fn print_feasibility(s: &Scenario, terrain: &skibot_world::Terrain) {
         println!("course: not feasible for this robot: {}", f.reason);
     }
     println!(
-        "gate  speed (m/s)  start wide (m)  line needs (m)  robot turns (m)  limit     edge change (m)  feasible"
+        "gate  arrival (s)   speed (m/s)  start wide (m)  line needs (m)  robot turns (m)  limit     edge change (m)  feasible"
     );
     for p in &f.pairs {
         println!(
-            "{:>4}  {:>11.1}  {:>14.2}  {:>14.1}  {:>15.1}  {:<8}  {:>15.1}  {}",
+            "{:>4}  {:>12.1}  {:>11.1}  {:>14.2}  {:>14.1}  {:>15.1}  {:<8}  {:>15.1}  {}",
             p.gate,
+            p.arrival_s,
             p.speed_mps,
             p.allowance_m,
             p.needed_radius_m,
