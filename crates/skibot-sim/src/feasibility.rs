@@ -40,19 +40,19 @@ use crate::Scenario;
 #[serde(default, deny_unknown_fields)]
 pub struct FeasibilityParams {
     /// How much longer than its line (two opposite arcs between passing points) the robot's way
-    /// is, where the test reckons whether it stops and when it reaches the finish (1.035: on
-    /// tuning seeds the robot's way from the start to the last gate was up to 3.3 % longer than
-    /// its line, median 1.5-2.0 %, on generated courses on 6 and 7 degrees, seeds 500-529, and
-    /// the default course, 500-519; docs/model.md, Courses). Near the slope where the pull
-    /// barely exceeds the friction, the friction over those extra metres is what stops the
-    /// robot.
+    /// is, where the test reckons whether it stops and when it reaches the finish (1.03: on
+    /// tuning seeds the robot's way in plan from the start to the last gate was up to 2.6 %
+    /// longer than its lines, median 0.9-1.2 %, on generated courses on 6 and 7 degrees, seeds
+    /// 500-529, and up to 0.8 % on the default course, 500-519; docs/model.md, Courses). Near
+    /// the slope where the pull barely exceeds the friction, the friction over those extra
+    /// metres is what stops the robot.
     pub path_allowance: f64,
 }
 
 impl Default for FeasibilityParams {
     fn default() -> Self {
         Self {
-            path_allowance: 1.035,
+            path_allowance: 1.03,
         }
     }
 }
@@ -117,6 +117,9 @@ pub struct Feasibility {
     pub feasible: bool,
     /// Why not, in words (empty when feasible).
     pub reason: String,
+    /// When the robot reaches the finish line as the test reckons it (see
+    /// [`PairFeasibility::arrival_s`]), s; infinite where it stops on the way.
+    pub finish_s: f64,
     /// Per pair of gates.
     pub pairs: Vec<PairFeasibility>,
 }
@@ -128,6 +131,7 @@ struct Stretch {
     speed: f64,
     time: f64,
     reached: f64,
+    stopped: bool,
 }
 
 /// The speed after `dist` metres along a slope of `slope` (rad) from speed `v0`, with friction
@@ -142,16 +146,18 @@ fn run_along(v0: f64, dist: f64, slope: f64, mu: f64, k: f64, g: f64) -> Stretch
     for i in 0..steps {
         let a = g * (slope.sin() - mu * slope.cos()) - k * v2;
         let next = (v2 + 2.0 * a * ds).max(0.0);
-        let mean = 0.5 * (v2.sqrt() + next.sqrt());
-        if next <= 0.0 || mean <= 0.0 {
+        if next <= 0.0 {
             // it stops within this step: from v to 0 at the deceleration a over v^2 / (2 |a|)
             let last = if a < 0.0 { v2 / (-2.0 * a) } else { 0.0 };
             return Stretch {
                 speed: 0.0,
                 time: f64::INFINITY,
                 reached: i as f64 * ds + last.min(ds),
+                stopped: true,
             };
         }
+        // exact for a constant acceleration over the step
+        let mean = 0.5 * (v2.sqrt() + next.sqrt());
         time += ds / mean;
         v2 = next;
     }
@@ -159,6 +165,7 @@ fn run_along(v0: f64, dist: f64, slope: f64, mu: f64, k: f64, g: f64) -> Stretch
         speed: v2.sqrt(),
         time,
         reached: dist,
+        stopped: false,
     }
 }
 
@@ -240,8 +247,10 @@ impl<'a> Assessor<'a> {
         }
     }
 
-    /// The pair from `prev` (speed `v`) to gate `gate`'s passing point `clearance` beyond its
-    /// fence's end, the robot arriving there up to `late` wide of it (after the first gate).
+    /// The pair from `prev` to gate `gate`'s passing point `clearance` beyond its fence's end,
+    /// the robot arriving there up to `late` wide of it (after the first gate); `v` is the speed
+    /// at `prev` for the turns (along the chords) and along the robot's way (its lines, with the
+    /// allowance).
     fn pair(&self, gate: usize, prev: [f64; 2], v: [f64; 2], clearance: f64, late: f64) -> PairTry {
         let [v, v_way] = v;
         let (s, terrain, model, controller) = (self.s, self.terrain, &self.model, &self.controller);
@@ -255,14 +264,15 @@ impl<'a> Assessor<'a> {
         let h0 = terrain.base_height(prev[0], prev[1]);
         let h1 = terrain.base_height(p[0], p[1]);
         let (mu, drop) = (s.snow.friction, h0 - h1);
+        // `len` across the slope's plan: the way along the snow is longer by 1 / cos(slope)
         let along = |v: f64, len: f64| {
-            let slope = (drop / len).clamp(-1.0, 1.0).asin();
-            run_along(v, len, slope, mu, k_drag, g)
+            let slope = (drop / len).atan();
+            run_along(v, len / slope.cos(), slope, mu, k_drag, g)
         };
         // the speed for the turns: along the straight chord (the least friction, so the most
         // speed)
         let chord = (dx * dx + (p[1] - prev[1]).powi(2)).sqrt().max(1e-6);
-        let slope = (drop / chord).clamp(-1.0, 1.0).asin();
+        let slope = (drop / chord).atan();
         let v_end = along(v, chord).speed;
         // whether and when the robot gets there: along the line's own length, two opposite
         // arcs each turning by b = 2 atan(dy / dx) from the fall line's heading and back,
@@ -371,10 +381,10 @@ impl PairTry {
         };
         if self.dx <= 0.0 {
             format!("gate {i} is not below the one before it")
-        } else if self.run.reached < self.line * self.allowance {
+        } else if self.run.stopped {
             format!(
-                "the robot stops about {:.1} m before gate {i}: along its line, taken {} times as long for the way it skis (feasibility.path_allowance), the slope's pull falls short of the snow's friction and drag, even with no turning losses",
-                self.line * self.allowance - self.run.reached,
+                "the robot stops about {:.1} m before gate {i}: along its line, taken {} times as long for the way it skis (feasibility.path_allowance), the slope's pull falls short of the snow's friction, even with no turning losses",
+                (self.line * self.allowance - self.run.reached).max(0.0),
                 self.allowance
             )
         } else {
@@ -409,7 +419,8 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
     let mut time = 0.0;
     for i in 0..gates.len() {
         let mut t = assessor.pair(i, prev, v, wide, late);
-        if !t.pair.feasible && near < wide {
+        // navigation narrows its passing point only where the turns do not fit
+        if t.reach_y < t.dy && near < wide {
             t = assessor.pair(i, prev, v, near, late);
         }
         late = t.late_next;
@@ -424,18 +435,21 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
     }
     // on to the finish line, straight down from the last passing point, within the run's time
     let allowance = s.feasibility.path_allowance;
-    if reason.is_empty() {
+    {
         let end = [c.finish_x_m, prev[1]];
         let dist = (end[0] - prev[0]).max(0.0);
         if dist > 0.0 {
             let fall = terrain.base_height(prev[0], prev[1]) - terrain.base_height(end[0], end[1]);
-            let slope = (fall / (dist * allowance)).clamp(-1.0, 1.0).asin();
+            // the same fall over a longer way: a gentler mean slope
+            let plan = dist * allowance;
+            let slope = (fall / plan).atan();
+            let way = plan / slope.cos();
             let (mu, k, g) = (s.snow.friction, assessor.k_drag, assessor.g);
-            let run = run_along(v[1], dist * allowance, slope, mu, k, g);
-            if run.reached < dist * allowance {
+            let run = run_along(v[1], way, slope, mu, k, g);
+            if run.stopped && reason.is_empty() {
                 reason = format!(
-                    "the robot stops about {:.1} m before the finish: straight down, the way taken {allowance} times as long (feasibility.path_allowance), the slope's pull falls short of the snow's friction and drag",
-                    dist * allowance - run.reached
+                    "the robot stops about {:.1} m before the finish: straight down, the way taken {allowance} times as long (feasibility.path_allowance), the slope's pull falls short of the snow's friction",
+                    (way - run.reached).max(0.0)
                 );
             }
             time += run.time;
@@ -449,6 +463,7 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
     }
     Some(Feasibility {
         feasible: reason.is_empty(),
+        finish_s: time,
         reason,
         pairs,
     })
@@ -501,11 +516,13 @@ mod tests {
         );
         // short of that it gets there, in about the time of the constant deceleration
         let half = run_along(2.0, 0.5 * stop, slope, mu, 0.0, g);
+        assert!(!half.stopped && run.stopped);
         assert_eq!(half.reached, 0.5 * stop);
+        // each step at its mean speed is exact for a constant deceleration
         let v1 = (4.0 - 2.0 * decel * 0.5 * stop).sqrt();
         let expect = (2.0 - v1) / decel;
         assert!(
-            (half.time - expect).abs() < 0.02 * expect,
+            (half.time - expect).abs() < 1e-9 * expect,
             "{} against {expect}",
             half.time
         );

@@ -333,6 +333,24 @@ fn a_course_the_robot_cannot_get_down_in_time_is_not_feasible() {
     );
     assert_eq!(summary.outcome, Outcome::Finished);
     assert_eq!(summary.gates_passed, 4);
+    // the allowance for the robot's way: a generated course on 5.8 degrees that the robot does
+    // not finish in its 40 s is feasible along the lines' own length, not along the way it skis
+    let toml = |allowance: f64| {
+        format!(
+            "seed = 5006\n[terrain]\nslope_deg = 5.8\n[course.generator]\n[feasibility]\npath_allowance = {allowance}\n"
+        )
+    };
+    let (summary, _) = run(&Scenario::from_toml(&toml(1.03), "way").unwrap());
+    assert_eq!(summary.outcome, Outcome::Timeout);
+    let why = summary.course_infeasible_reason.clone().unwrap_or_default();
+    assert_eq!(summary.course_feasible, Some(false), "{why}");
+    let (bare, _) = run(&Scenario::from_toml(&toml(1.0), "way").unwrap());
+    assert_eq!(
+        bare.course_feasible,
+        Some(true),
+        "{:?}",
+        bare.course_infeasible_reason
+    );
 }
 
 #[test]

@@ -316,9 +316,11 @@ impl Detector {
         self.dims = (w, h);
         self.stamp.clear();
         self.stamp.resize(n, 0);
-        // room for a blob as large as the image: no allocation once the buffers have grown
-        if self.stack.capacity() < n {
-            self.stack.reserve(n - self.stack.len());
+        // room for a blob as large as the image: no allocation once the buffers have grown (a
+        // fill pushes each pixel at most twice, from the one run above it and the one below
+        // that cover its column, and its first pixel once)
+        if self.stack.capacity() < 2 * n + 1 {
+            self.stack.reserve(2 * n + 1 - self.stack.len());
         }
         let (sr, cr) = cam.pose.roll.sin_cos();
         let [cx, cy] = cam.centre;
@@ -363,7 +365,7 @@ impl Detector {
                             let i = y * w + x;
                             // the run above the level from here is one component's: the
                             // search goes on past its end
-                            x += first(&self.chroma[cls][i..y * w + bb.x1], |v| v <= t)
+                            x += first(&self.chroma[cls][i..y * w + bb.x1], |v| !(v > t))
                                 .unwrap_or(bb.x1 - x);
                             if self.stamp[i] >= base {
                                 continue;
@@ -418,9 +420,7 @@ impl Detector {
     /// opposite to the camera), from the principal point, px.
     #[inline(always)]
     fn turn(&self, x: usize, y: usize) -> (f64, f64) {
-        let [sr, cr, cx, cy] = self.roll;
-        let (u, v) = (x as f64 + 0.5 - cx, y as f64 + 0.5 - cy);
-        (cr * u - sr * v, sr * u + cr * v)
+        turned(self.roll, x, y)
     }
 
     /// The point `(a, b)` of the image turned back by the roll (the inverse of
@@ -456,11 +456,8 @@ impl Detector {
             b: [f64::INFINITY, f64::NEG_INFINITY],
             chroma_sum: 0.0,
         };
-        let [sr, cr, cx, cy] = self.roll;
-        let turn = |x: usize, y: usize| {
-            let (u, v) = (x as f64 + 0.5 - cx, y as f64 + 0.5 - cy);
-            (cr * u - sr * v, sr * u + cr * v)
-        };
+        let roll = self.roll;
+        let turn = |x: usize, y: usize| turned(roll, x, y);
         let c = &self.chroma[cls];
         let stamp = &mut self.stamp;
         let stack = &mut self.stack;
@@ -488,8 +485,10 @@ impl Detector {
                 *s = id;
                 sum += *v as f64;
             }
-            // (a sum of values between 2^-5 and 1, as above the default levels, is exact in
-            // f64: the same as pixel by pixel)
+            // (values between 2^-5 and 1 are multiples of 2^-28, so their sum over fewer than
+            // 2^25 pixels is exact in f64, in any order: as pixel by pixel above the default
+            // levels; with levels below that only the last bits can differ, the same for the
+            // same image)
             blob.chroma_sum += sum;
             blob.pixels += x1 - x0;
             let (a0, b0) = turn(x0, y);
@@ -872,6 +871,14 @@ impl Detector {
     }
 }
 
+/// Pixel `(x, y)`'s centre turned back by the roll `[sin, cos, cx, cy]` (see
+/// [`Detector::turn`]).
+#[inline(always)]
+fn turned([sr, cr, cx, cy]: [f64; 4], x: usize, y: usize) -> (f64, f64) {
+    let (u, v) = (x as f64 + 0.5 - cx, y as f64 + 0.5 - cy);
+    (cr * u - sr * v, sr * u + cr * v)
+}
+
 /// The first of `row` for which `test` holds, looked for 16 at a time (a search the compiler
 /// vectorises).
 #[inline(always)]
@@ -1039,6 +1046,22 @@ mod tests {
                 assert_eq!([bbox.x0, bbox.y0, bbox.x1, bbox.y1], bb);
             }
             assert!(id > 3, "trial {trial} has components to fill: {id}");
+        }
+    }
+
+    /// The vectorised search finds the first match as a plain one does, whatever the length.
+    #[test]
+    fn the_search_finds_the_first_match_at_every_length() {
+        for len in [0usize, 1, 15, 16, 17, 31, 32, 33, 100] {
+            for at in 0..=len {
+                let row: Vec<f32> = (0..len).map(|k| if k == at { 1.0 } else { 0.0 }).collect();
+                let want = row.iter().position(|&v| v > 0.5);
+                assert_eq!(
+                    first(&row, |v| v > 0.5),
+                    want,
+                    "length {len}, match at {at}"
+                );
+            }
         }
     }
 

@@ -500,8 +500,8 @@ fn with_scene<R>(
 }
 
 /// The course's feasibility for the scenario's robot (`scenario check`): the verdict, why not,
-/// and each pair of gates with when the robot gets there as the test reckons, the speed, the radius its
-/// line needs and the robot's.
+/// each pair of gates with when the robot gets there as the test reckons it, the speed, the
+/// radius its line needs and the robot's, and when it reaches the finish.
 fn print_feasibility(s: &Scenario, terrain: &skibot_world::Terrain) {
     let Some(f) = skibot_sim::feasibility::assess(s, terrain) else {
         println!("course: no gates");
@@ -529,8 +529,13 @@ fn print_feasibility(s: &Scenario, terrain: &skibot_world::Terrain) {
             if p.feasible { "yes" } else { "no" }
         );
     }
+    println!(
+        "finish at {:.1} s (of sim.duration_s = {:.1} s)",
+        f.finish_s, s.sim.duration_s
+    );
 }
 
+/// `export gltf DIR`: the run as binary glTF.
 fn export_gltf(dir: &Path, out: Option<&Path>) -> Result<std::result::Result<(), Invalid>> {
     let path = dir.join("scenario.toml");
     let s = match Scenario::read(&path) {
