@@ -365,7 +365,7 @@ impl Detector {
                             let i = y * w + x;
                             // the run above the level from here is one component's: the
                             // search goes on past its end
-                            x += first(&self.chroma[cls][i..y * w + bb.x1], |v| !(v > t))
+                            x += first(&self.chroma[cls][i..y * w + bb.x1], |v| v <= t)
                                 .unwrap_or(bb.x1 - x);
                             if self.stamp[i] >= base {
                                 continue;
