@@ -47,12 +47,18 @@ pub struct FeasibilityParams {
     /// the slope where the pull barely exceeds the friction, the friction over those extra
     /// metres is what stops the robot.
     pub path_allowance: f64,
+    /// The robot's lag behind its line, as a fraction of the edge change's time (0.5): the
+    /// next pair starts up to `0.5 (v^2 / r) lag^2` wide of the passing point (point 4). 0.75
+    /// calls fewer courses feasible and fewer of them wrongly, 1 calls the 12 m row infeasible
+    /// (docs/model.md, Courses).
+    pub lag_fraction: f64,
 }
 
 impl Default for FeasibilityParams {
     fn default() -> Self {
         Self {
             path_allowance: 1.03,
+            lag_fraction: 0.5,
         }
     }
 }
@@ -65,6 +71,12 @@ impl FeasibilityParams {
             self.path_allowance,
             1.0,
             3.0,
+        );
+        c.within(
+            &format!("{prefix}.lag_fraction"),
+            self.lag_fraction,
+            0.0,
+            5.0,
         );
     }
 }
@@ -323,7 +335,7 @@ impl<'a> Assessor<'a> {
         let lt = 0.5 * v_turn * t_change;
         // how wide of its line the robot may pass the gate: the distance the turn's
         // acceleration carries it over its lag behind the line, half the edge change
-        let lag = 0.5 * t_change;
+        let lag = s.feasibility.lag_fraction * t_change;
         let late_next = if r_robot.is_finite() {
             0.5 * v_turn * v_turn / r_robot * lag * lag
         } else {

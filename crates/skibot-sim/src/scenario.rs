@@ -702,6 +702,10 @@ mod tests {
                 "[feasibility]\npath_allowance = 0.9\n",
                 "feasibility.path_allowance",
             ),
+            (
+                "[feasibility]\nlag_fraction = -1.0\n",
+                "feasibility.lag_fraction",
+            ),
             ("seed = -3\n", "seed"),
         ];
         for (text, needle) in cases {
