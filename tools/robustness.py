@@ -2,10 +2,13 @@
 """The robustness table of docs/robustness.md: `skibot sweep` over rows of conditions.
 
     python3 tools/robustness.py --seeds 50 --first 1000 --out runs/robustness [--md docs/robustness.md]
+    python3 tools/robustness.py --random 600 --first 7000    # random conditions, one run each
 
 Each row changes one thing from the default scenario (slope, gate spacing, bumps, start speed)
 or generates the course from the seed. Seeds from 1000 on are held out: the controllers and
-navigation were tuned on seeds 500-529 of the same rows. Needs only the Python standard library
+navigation were tuned on seeds 500-529 of the same rows. `--random N` instead skis N generated
+courses, each under conditions drawn from its seed (`RANDOM` below), and checks the feasibility
+test on them: of the courses it calls feasible, how many were finished. Needs only the Python standard library
 and a built `skibot` (found on PATH, or target/release/skibot).
 """
 
@@ -108,6 +111,61 @@ def markdown(rows, seeds, first, generated_seeds):
     return "\n".join(lines) + "\n"
 
 
+# Random conditions: each drawn uniformly from these ranges by the run's seed.
+RANDOM = [
+    ("terrain.slope_deg", 5.5, 9.5, 2),
+    ("terrain.bumps_rms_m", 0.0, 0.02, 4),
+    ("snow.friction", 0.06, 0.12, 3),
+    ("course.start_speed_mps", 0.5, 4.0, 2),
+    ("contact.lateral_friction", 0.4, 1.0, 2),
+    ("mismatch.mass_scale", 0.95, 1.12, 3),
+]
+
+
+def random_conditions(seed):
+    """The changes to the default scenario for the random run `seed`."""
+    import random
+
+    rng = random.Random(seed)
+    return {k: round(rng.uniform(lo, hi), nd) for k, lo, hi, nd in RANDOM}
+
+
+def random_runs(exe, n, first, out, extra):
+    """`n` generated courses under random conditions, two at a time; prints what it found."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def one(seed):
+        sets = random_conditions(seed)
+        args = [exe, "run", "--no-log", "--quiet", "--seed", str(seed), "--out", os.path.join(out, str(seed))]
+        for s in ["course.generator={}"] + ["%s=%s" % kv for kv in sets.items()] + extra:
+            args += ["--set", s]
+        r = subprocess.run(args, capture_output=True, text=True)
+        try:
+            return seed, sets, json.loads(r.stdout)
+        except ValueError:
+            return seed, sets, {"error": r.stderr.strip()[-300:]}
+
+    with ThreadPoolExecutor(2) as ex:
+        res = list(ex.map(one, range(first, first + n)))
+    ok = lambda s: s.get("outcome") == "finished" and s.get("gates_passed") == s.get("gates_total")
+    feasible = [r for r in res if r[2].get("course_feasible")]
+    missed = [r for r in feasible if not ok(r[2])]
+    report = {
+        "runs": len(res),
+        "finished": sum(1 for r in res if ok(r[2])),
+        "called_feasible": len(feasible),
+        "feasible_finished": len(feasible) - len(missed),
+        "errors": [r[0] for r in res if "error" in r[2]],
+        "feasible_missed": [
+            {"seed": s, "conditions": c, "outcome": r.get("outcome"), "gates_passed": r.get("gates_passed"),
+             "gates_total": r.get("gates_total")}
+            for s, c, r in missed
+        ],
+    }
+    print(json.dumps(report, indent=1))
+    return report
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=int, default=50)
@@ -118,8 +176,13 @@ def main():
     ap.add_argument("--only", help="run only rows whose name contains this")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a change to every row's scenario (as skibot's --set), to compare settings")
+    ap.add_argument("--random", type=int, metavar="N",
+                    help="instead of the table: N generated courses under random conditions")
     a = ap.parse_args()
     exe = skibot()
+    if a.random:
+        report = random_runs(exe, a.random, a.first, os.path.join(a.out, "random"), a.set)
+        sys.exit(1 if report["errors"] else 0)
     rows = []
     for i, (name, sets) in enumerate(ROWS):
         if a.only and a.only not in name:
