@@ -190,11 +190,18 @@ struct Skiing {
 impl Skier<'_> {
     /// Skis an arc of curvature `k` over `len` from `at`: where it ends, or `None` where the turn
     /// is too tight or the line would turn back up the slope. `sample` receives the points passed.
-    fn arc(
+    fn arc(&self, at: Skiing, k: f64, len: f64, sample: impl FnMut(LinePoint)) -> Option<Skiing> {
+        self.arc_within(at, k, len, f64::INFINITY, sample)
+    }
+
+    /// [`Skier::arc`], given up (`None`) as soon as its time passes `budget`: time only grows
+    /// along a line, so a line that passes it ends later than `budget`.
+    fn arc_within(
         &self,
         at: Skiing,
         k: f64,
         len: f64,
+        budget: f64,
         mut sample: impl FnMut(LinePoint),
     ) -> Option<Skiing> {
         let steps = ((len / ARC_STEP_M).ceil() as usize).max(1);
@@ -219,6 +226,9 @@ impl Skier<'_> {
             let ds_surface = ds * norm;
             let v2_next = (v2 + 2.0 * a * ds_surface).max(1e-4);
             t += 2.0 * ds_surface / (v2.sqrt() + v2_next.sqrt());
+            if t > budget {
+                return None;
+            }
             v2 = v2_next;
             let mid = head + 0.5 * k * ds;
             pos = [pos[0] + ds * mid.cos(), pos[1] + ds * mid.sin()];
@@ -250,15 +260,25 @@ impl Skier<'_> {
         h1: f64,
         sample: impl FnMut(LinePoint),
     ) -> Option<Skiing> {
-        let (_, stretch) = self.quickest_join(at, p1, h1)?;
-        self.join_stretched(at, p1, h1, stretch, sample)
+        let (_, stretch) = self.quickest_join(at, p1, h1, f64::INFINITY)?;
+        self.join_stretched(at, p1, h1, stretch, f64::INFINITY, sample)
     }
 
-    /// Where the quickest of [`Skier::join`]'s edge changes ends, and its stretch.
-    fn quickest_join(&self, at: Skiing, p1: [f64; 2], h1: f64) -> Option<(Skiing, f64)> {
+    /// Where the quickest of [`Skier::join`]'s edge changes ends, and its stretch; `None` also
+    /// where none ends by `budget` (a bound that leaves the quickest as it is: a join given up
+    /// had ended later).
+    fn quickest_join(
+        &self,
+        at: Skiing,
+        p1: [f64; 2],
+        h1: f64,
+        budget: f64,
+    ) -> Option<(Skiing, f64)> {
         let mut best: Option<(Skiing, f64)> = None;
         for stretch in EDGE_CHANGE_STRETCH {
-            if let Some(e) = self.join_stretched(at, p1, h1, stretch, |_| {}) {
+            // the next stretch counts only if it ends no later than the best so far
+            let within = best.as_ref().map_or(budget, |(b, _)| b.t.min(budget));
+            if let Some(e) = self.join_stretched(at, p1, h1, stretch, within, |_| {}) {
                 if best.as_ref().is_none_or(|(b, _)| e.t < b.t) {
                     best = Some((e, stretch));
                 }
@@ -274,6 +294,7 @@ impl Skier<'_> {
         p1: [f64; 2],
         h1: f64,
         stretch: f64,
+        budget: f64,
         mut sample: impl FnMut(LinePoint),
     ) -> Option<Skiing> {
         let kmax = self.limits.max();
@@ -297,13 +318,13 @@ impl Skier<'_> {
         if !fits(&b) {
             return None;
         }
-        let mut now = self.arc(at, b.k1, b.len1, &mut sample)?;
+        let mut now = self.arc_within(at, b.k1, b.len1, budget, &mut sample)?;
         now.p = b.junction;
         now.h = b.junction_heading;
         if straight > 1e-3 {
-            now = self.arc(now, 0.0, straight, &mut sample)?;
+            now = self.arc_within(now, 0.0, straight, budget, &mut sample)?;
         }
-        let end = self.arc(now, b.k2, b.len2, &mut sample)?;
+        let end = self.arc_within(now, b.k2, b.len2, budget, &mut sample)?;
         // the shift settled: the line ends at the gate's point
         if (end.p[0] - p1[0]).hypot(end.p[1] - p1[1]) > 0.1 {
             return None;
@@ -404,7 +425,7 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                         v: c.start_speed_mps,
                         t: 0.0,
                     };
-                    if let Some((e, _)) = skier.quickest_join(at, p1, h1) {
+                    if let Some((e, _)) = skier.quickest_join(at, p1, h1, f64::INFINITY) {
                         *best = Label {
                             t: e.t,
                             v: e.v,
@@ -424,10 +445,16 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                         let p0 = point(gi - 1, k / nh);
                         let bound = match plane_fall {
                             Some(fall) => {
-                                let drop = fall * (p1[0] - p0[0]);
-                                let v_top = (l.v * l.v + 2.0 * skier.g * drop.max(0.0)).sqrt();
+                                // the slope gives g fall and the friction takes at least
+                                // g mu per metre down it (per metre of the way in plan; the
+                                // line keeps going down), so nowhere is the speed above
+                                // v_top; with a tenth more gain for the steps' own error, and
+                                // no less than the integration's floor on the speed
+                                let dx = (p1[0] - p0[0]).max(0.0);
+                                let gain = 1.1 * 2.0 * skier.g * (fall - skier.mu).max(0.0) * dx;
+                                let v_top = (l.v * l.v + gain).sqrt().max(0.01);
                                 let chord = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
-                                l.t + chord / v_top.max(1e-9)
+                                l.t + chord / v_top
                             }
                             None => l.t,
                         };
@@ -448,7 +475,8 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                             v: l.v,
                             t: l.t,
                         };
-                        if let Some((e, _)) = skier.quickest_join(at, p1, h1) {
+                        // a join that ends later than the best so far cannot replace it
+                        if let Some((e, _)) = skier.quickest_join(at, p1, h1, best.t) {
                             // the earlier predecessor wins a tie, as in a scan in order
                             if e.t < best.t || (e.t == best.t && k < best.from) {
                                 *best = Label {
@@ -598,5 +626,51 @@ impl OptimalParams {
                 "must be at most 20, with heading_steps * heading_step_deg below 90 degrees",
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A join given a budget is the join itself when it ends within it, and none when it does
+    /// not: the bound prunes only joins that could not have been the quickest.
+    #[test]
+    fn a_budget_gives_up_only_the_joins_that_end_later() {
+        let s = Scenario::default();
+        let terrain = Terrain::plane(7.0, 120.0, 40.0);
+        let limits = turn_limits(&s, 12.0);
+        let skier = Skier {
+            terrain: &terrain,
+            limits: &limits,
+            g: 9.81,
+            mu: s.snow.friction,
+            drag: 0.004,
+        };
+        let mut tried = 0;
+        for (dy, h0, h1) in [
+            (3.0, 0.0, 0.0),
+            (2.0, 0.2, -0.1),
+            (4.0, -0.3, 0.3),
+            (1.0, 0.1, 0.0),
+        ] {
+            let at = Skiing {
+                p: [15.0, -1.5],
+                h: h0,
+                v: 3.0,
+                t: 4.0,
+            };
+            let p1 = [30.0, -1.5 + dy];
+            let Some((full, stretch)) = skier.quickest_join(at, p1, h1, f64::INFINITY) else {
+                continue;
+            };
+            tried += 1;
+            let (within, st) = skier
+                .quickest_join(at, p1, h1, full.t)
+                .expect("a join that ends at the budget is kept");
+            assert_eq!((within.t, within.v, st), (full.t, full.v, stretch));
+            assert!(skier.quickest_join(at, p1, h1, full.t - 1e-9).is_none());
+        }
+        assert!(tried >= 3, "joins to test: {tried}");
     }
 }
