@@ -448,10 +448,15 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                                 // the slope gives g fall and the friction takes at least
                                 // g mu per metre down it (per metre of the way in plan; the
                                 // line keeps going down), so nowhere is the speed above
-                                // v_top; with a tenth more gain for the steps' own error, and
-                                // no less than the integration's floor on the speed
+                                // v_top; with room for the steps' own error (each step's pull
+                                // is reckoned at its start's heading, its advance at its
+                                // middle's: at most (ds / 2) (1 - cos b) of the fall's metres
+                                // an arc, a few centimetres; 0.25 m is allowed) and no less
+                                // than the integration's floor on the speed
                                 let dx = (p1[0] - p0[0]).max(0.0);
-                                let gain = 1.1 * 2.0 * skier.g * (fall - skier.mu).max(0.0) * dx;
+                                let gain = 2.0
+                                    * skier.g
+                                    * (1.1 * (fall - skier.mu).max(0.0) * dx + fall * 0.25);
                                 let v_top = (l.v * l.v + gain).sqrt().max(0.01);
                                 let chord = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
                                 l.t + chord / v_top
