@@ -454,12 +454,15 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                                 // an arc, a few centimetres; 0.25 m is allowed) and no less
                                 // than the integration's floor on the speed
                                 let dx = (p1[0] - p0[0]).max(0.0);
-                                let gain = 2.0
-                                    * skier.g
-                                    * (1.1 * (fall - skier.mu).max(0.0) * dx + fall * 0.25);
-                                let v_top = (l.v * l.v + gain).sqrt().max(0.01);
+                                let g2 = 2.0 * skier.g;
+                                let start = (l.v * l.v + g2 * fall * 0.25).sqrt().max(0.01);
+                                let gain = g2 * 1.1 * (fall - skier.mu).max(0.0) * dx;
+                                let v_top = (start * start + gain).sqrt();
                                 let chord = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
-                                l.t + chord / v_top
+                                // and at each metre down no faster than the gain so far
+                                // allows: dx at least in the time of that steady acceleration
+                                let steady = 2.0 * dx / (start + v_top);
+                                l.t + (chord / v_top).max(steady)
                             }
                             None => l.t,
                         };
