@@ -136,8 +136,14 @@ def random_runs(exe, n, first, out, extra):
 
     def one(seed):
         sets = random_conditions(seed)
+        # a --set of a drawn key wins, and is what the report lists
+        for kv in extra:
+            k, _, v = kv.partition("=")
+            if k in sets:
+                sets[k] = v
         args = [exe, "run", "--no-log", "--quiet", "--seed", str(seed), "--out", os.path.join(out, str(seed))]
-        for s in ["course.generator={}"] + ["%s=%s" % kv for kv in sets.items()] + extra:
+        others = [kv for kv in extra if kv.partition("=")[0] not in sets]
+        for s in ["course.generator={}"] + ["%s=%s" % kv for kv in sets.items()] + others:
             args += ["--set", s]
         r = subprocess.run(args, capture_output=True, text=True)
         try:
@@ -169,7 +175,8 @@ def random_runs(exe, n, first, out, extra):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=int, default=50)
-    ap.add_argument("--first", type=int, default=1000, help="first seed (1000 on: held out)")
+    ap.add_argument("--first", type=int, default=None,
+                    help="first seed (1000 on: held out; the table's default 1000, --random's 7000)")
     ap.add_argument("--generated", type=int, default=200, help="seeds of the generated-course row")
     ap.add_argument("--out", default="runs/robustness")
     ap.add_argument("--md", help="write the table to this markdown file")
@@ -180,9 +187,12 @@ def main():
                     help="instead of the table: N generated courses under random conditions")
     a = ap.parse_args()
     exe = skibot()
-    if a.random:
-        report = random_runs(exe, a.random, a.first, os.path.join(a.out, "random"), a.set)
+    if a.random is not None:
+        first = 7000 if a.first is None else a.first
+        report = random_runs(exe, a.random, first, os.path.join(a.out, "random"), a.set)
         sys.exit(1 if report["errors"] else 0)
+    if a.first is None:
+        a.first = 1000
     rows = []
     for i, (name, sets) in enumerate(ROWS):
         if a.only and a.only not in name:

@@ -15,9 +15,10 @@
 //!    allow (the controller's own margins, eq. 16 with the torso at its static optimum), and the
 //!    radius at which the edges' grip, `contact.lateral_friction` times the normal force, carries
 //!    the centrifugal force;
-//! 4. from the second gate on, the pair starts up to `0.5 (v^2 / r) (t / 2)^2` wide of the
+//! 4. from the second gate on, the pair starts up to `0.5 (v^2 / r) (f t)^2` wide of the
 //!    previous passing point: the distance the previous turn's acceleration carries the robot
-//!    over its lag behind the line, half the edge change's time `t`.
+//!    over its lag behind the line, the fraction `f` (`feasibility.lag_fraction`, a half) of the
+//!    edge change's time `t`;
 //!
 //! 5. the robot gets to the finish: along the line's own length (longer than the chord, so
 //!    more friction), with no turning losses, it must not stop (the slope's pull short of the
@@ -110,7 +111,7 @@ pub struct PairFeasibility {
     pub edge_change_m: f64,
     /// How wide of the previous passing point the pair allows the robot to start, m: the
     /// distance the previous turn's acceleration carries it over its lag behind the line
-    /// (half the edge change's time), `0.5 (v^2 / r) (t / 2)^2`.
+    /// (`feasibility.lag_fraction` of the edge change's time `t`), `0.5 (v^2 / r) (f t)^2`.
     pub allowance_m: f64,
     /// Length of the line from the previous passing point (two opposite arcs), m.
     pub line_m: f64,
@@ -142,7 +143,9 @@ pub struct Feasibility {
 struct Stretch {
     speed: f64,
     time: f64,
+    /// How far it got along the snow, of the `way` it was to run, m.
     reached: f64,
+    way: f64,
     stopped: bool,
 }
 
@@ -165,6 +168,7 @@ fn run_along(v0: f64, dist: f64, slope: f64, mu: f64, k: f64, g: f64) -> Stretch
                 speed: 0.0,
                 time: f64::INFINITY,
                 reached: i as f64 * ds + last.min(ds),
+                way: dist,
                 stopped: true,
             };
         }
@@ -177,6 +181,7 @@ fn run_along(v0: f64, dist: f64, slope: f64, mu: f64, k: f64, g: f64) -> Stretch
         speed: v2.sqrt(),
         time,
         reached: dist,
+        way: dist,
         stopped: false,
     }
 }
@@ -216,9 +221,8 @@ struct PairTry {
     v_end: f64,
     /// How wide of its line the robot may pass this pair's gate, m.
     late_next: f64,
-    /// Running the line from the previous passing point, its length, m, and the allowance on it.
+    /// Running the line from the previous passing point, and the allowance on its length.
     run: Stretch,
-    line: f64,
     allowance: f64,
     /// For the reason: the fence clearance tried, the across distance needed and reached.
     clearance: f64,
@@ -334,7 +338,7 @@ impl<'a> Assessor<'a> {
         let t_change = crate::optimal::edge_change_at(controller, model, v_turn, lc, max_edge);
         let lt = 0.5 * v_turn * t_change;
         // how wide of its line the robot may pass the gate: the distance the turn's
-        // acceleration carries it over its lag behind the line, half the edge change
+        // acceleration carries it over its lag behind the line, a fraction of the edge change
         let lag = s.feasibility.lag_fraction * t_change;
         let late_next = if r_robot.is_finite() {
             0.5 * v_turn * v_turn / r_robot * lag * lag
@@ -364,12 +368,9 @@ impl<'a> Assessor<'a> {
                 allowance_m: late,
                 line_m: line,
                 arrival_s: run.time,
-                feasible: dx > 0.0
-                    && reach_y >= dy
-                    && run.reached >= line * s.feasibility.path_allowance,
+                feasible: dx > 0.0 && reach_y >= dy && !run.stopped,
             },
             run,
-            line,
             allowance: s.feasibility.path_allowance,
             p,
             v_end,
@@ -396,7 +397,7 @@ impl PairTry {
         } else if self.run.stopped {
             format!(
                 "the robot stops about {:.1} m before gate {i}: along its line, taken {} times as long for the way it skis (feasibility.path_allowance), the slope's pull falls short of the snow's friction, even with no turning losses",
-                (self.line * self.allowance - self.run.reached).max(0.0),
+                (self.run.way - self.run.reached).max(0.0),
                 self.allowance
             )
         } else {
@@ -461,7 +462,7 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
             if run.stopped && reason.is_empty() {
                 reason = format!(
                     "the robot stops about {:.1} m before the finish: straight down, the way taken {allowance} times as long (feasibility.path_allowance), the slope's pull falls short of the snow's friction",
-                    (way - run.reached).max(0.0)
+                    (run.way - run.reached).max(0.0)
                 );
             }
             time += run.time;

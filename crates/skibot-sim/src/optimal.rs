@@ -368,6 +368,12 @@ pub fn optimal_line_remembered(
 
 /// The quickest line through the scenario's gates on `terrain`.
 pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, OptimalError> {
+    search(s, terrain, true)
+}
+
+/// [`optimal_line`], with the search's pruning (`prune`) or without (to test that it changes no
+/// line).
+fn search(s: &Scenario, terrain: &Terrain, prune: bool) -> Result<OptimalLine, OptimalError> {
     let gates = &s.course.gates;
     if gates.is_empty() {
         return Err(OptimalError::NoGates);
@@ -451,14 +457,21 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                                 // v_top; with room for the steps' own error (each step's pull
                                 // is reckoned at its start's heading, its advance at its
                                 // middle's: at most (ds / 2) (1 - cos b) of the fall's metres
-                                // an arc, a few centimetres; 0.25 m is allowed) and no less
-                                // than the integration's floor on the speed
-                                let dx = (p1[0] - p0[0]).max(0.0);
+                                // a join, under half a step), for a join that ends up to 0.1 m
+                                // short of the point (its end's check), and no less than the
+                                // integration's floor on the speed
+                                // (the longest the way down may be for the speed, the
+                                // shortest for the time)
+                                let (dx_long, dx) = (
+                                    (p1[0] - p0[0] + 0.1).max(0.0),
+                                    (p1[0] - p0[0] - 0.1).max(0.0),
+                                );
                                 let g2 = 2.0 * skier.g;
-                                let start = (l.v * l.v + g2 * fall * 0.25).sqrt().max(0.01);
-                                let gain = g2 * 1.1 * (fall - skier.mu).max(0.0) * dx;
+                                let slack = fall.abs() * 0.5 * ARC_STEP_M;
+                                let start = (l.v * l.v + g2 * slack).sqrt().max(0.01);
+                                let gain = g2 * 1.1 * (fall - skier.mu).max(0.0) * dx_long;
                                 let v_top = (start * start + gain).sqrt();
-                                let chord = (p1[0] - p0[0]).hypot(p1[1] - p0[1]);
+                                let chord = ((p1[0] - p0[0]).hypot(p1[1] - p0[1]) - 0.1).max(0.0);
                                 // and at each metre down no faster than the gain so far
                                 // allows: dx at least in the time of that steady acceleration
                                 let steady = 2.0 * dx / (start + v_top);
@@ -473,7 +486,7 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                     for &(bound, k) in &order {
                         // (an equal bound may still tie the best, and a tie goes to the
                         // earlier predecessor)
-                        if bound > best.t {
+                        if prune && bound > best.t {
                             break;
                         }
                         let l = labels[gi - 1][k];
@@ -484,7 +497,8 @@ pub fn optimal_line(s: &Scenario, terrain: &Terrain) -> Result<OptimalLine, Opti
                             t: l.t,
                         };
                         // a join that ends later than the best so far cannot replace it
-                        if let Some((e, _)) = skier.quickest_join(at, p1, h1, best.t) {
+                        let budget = if prune { best.t } else { f64::INFINITY };
+                        if let Some((e, _)) = skier.quickest_join(at, p1, h1, budget) {
                             // the earlier predecessor wins a tie, as in a scan in order
                             if e.t < best.t || (e.t == best.t && k < best.from) {
                                 *best = Label {
@@ -640,6 +654,29 @@ impl OptimalParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The search's pruning changes no line: the same line to the bit with it and without, on
+    /// the paper's course, near the slope where the pull barely exceeds the friction, on a
+    /// steep slope and on a generated course.
+    #[test]
+    fn the_search_prunes_nothing_that_could_win() {
+        for toml in [
+            "",
+            "[terrain]\nslope_deg = 5.4\n",
+            "[terrain]\nslope_deg = 10.0\n",
+            "seed = 1003\n[course.generator]\n",
+        ] {
+            let mut s = Scenario::from_toml(toml, "prune").expect("scenario");
+            s.resolve();
+            let terrain = s
+                .validate(std::path::Path::new("."), "prune")
+                .expect("valid");
+            let with = search(&s, &terrain, true).expect("a line");
+            let without = search(&s, &terrain, false).expect("a line");
+            let json = |l: &OptimalLine| serde_json::to_string(l).expect("json");
+            assert_eq!(json(&with), json(&without), "{toml}");
+        }
+    }
 
     /// A join given a budget is the join itself when it ends within it, and none when it does
     /// not: the bound prunes only joins that could not have been the quickest.
