@@ -186,6 +186,14 @@ fn run_along(v0: f64, dist: f64, slope: f64, mu: f64, k: f64, g: f64) -> Stretch
     }
 }
 
+/// [`run_along`] over a way `len` metres long in the slope's plan that falls by `drop`: its
+/// mean slope `atan(drop / len)` (the same fall over a longer way is a gentler slope), its
+/// length on the snow `len / cos(slope)`.
+fn run_in_plan(v0: f64, len: f64, drop: f64, mu: f64, k: f64, g: f64) -> Stretch {
+    let slope = (drop / len).atan();
+    run_along(v0, len / slope.cos(), slope, mu, k, g)
+}
+
 /// Lateral reach over `dx` along the course of two opposite arcs of radius `r` joined by a
 /// straight edge change of length `lt` at the inflection.
 fn lateral_reach(dx: f64, r: f64, lt: f64) -> f64 {
@@ -280,11 +288,7 @@ impl<'a> Assessor<'a> {
         let h0 = terrain.base_height(prev[0], prev[1]);
         let h1 = terrain.base_height(p[0], p[1]);
         let (mu, drop) = (s.snow.friction, h0 - h1);
-        // `len` across the slope's plan: the way along the snow is longer by 1 / cos(slope)
-        let along = |v: f64, len: f64| {
-            let slope = (drop / len).atan();
-            run_along(v, len / slope.cos(), slope, mu, k_drag, g)
-        };
+        let along = |v: f64, len: f64| run_in_plan(v, len, drop, mu, k_drag, g);
         // the speed for the turns: along the straight chord (the least friction, so the most
         // speed)
         let chord = (dx * dx + (p[1] - prev[1]).powi(2)).sqrt().max(1e-6);
@@ -453,12 +457,8 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
         let dist = (end[0] - prev[0]).max(0.0);
         if dist > 0.0 {
             let fall = terrain.base_height(prev[0], prev[1]) - terrain.base_height(end[0], end[1]);
-            // the same fall over a longer way: a gentler mean slope
-            let plan = dist * allowance;
-            let slope = (fall / plan).atan();
-            let way = plan / slope.cos();
             let (mu, k, g) = (s.snow.friction, assessor.k_drag, assessor.g);
-            let run = run_along(v[1], way, slope, mu, k, g);
+            let run = run_in_plan(v[1], dist * allowance, fall, mu, k, g);
             if run.stopped && reason.is_empty() {
                 reason = format!(
                     "the robot stops about {:.1} m before the finish: straight down, the way taken {allowance} times as long (feasibility.path_allowance), the slope's pull falls short of the snow's friction",
