@@ -14,7 +14,9 @@
 //!    edging that navigation asks for and that the inclination margins reachable from upright
 //!    allow (the controller's own margins, eq. 16 with the torso at its static optimum), and the
 //!    radius at which the edges' grip, `contact.lateral_friction` times the normal force, carries
-//!    the centrifugal force;
+//!    the centrifugal force; where the margins limit it, `feasibility.margins_allowance` (1.1)
+//!    times the margins' radius, since at its margins the robot does not hold the turn to the
+//!    last degree;
 //! 4. from the second gate on, the pair starts up to `0.5 (v^2 / r) (f t)^2` wide of the
 //!    previous passing point: the distance the previous turn's acceleration carries the robot
 //!    over its lag behind the line, the fraction `f` (`feasibility.lag_fraction`, a half) of the
@@ -53,6 +55,14 @@ pub struct FeasibilityParams {
     /// calls fewer courses feasible and fewer of them wrongly, 1 calls the 12 m row infeasible
     /// (docs/model.md, Courses).
     pub lag_fraction: f64,
+    /// Where the inclination margins, not the ski, limit the robot's turn (at speed), the
+    /// turns the test reckons with are this many times the margins' radius (1.1; 1: none).
+    /// At its margins the robot lifts a ski on the snow's bumps and does not hold the turn
+    /// to the last degree (point 3): on tuning seeds (random conditions 5100-5399, generated
+    /// courses on fast snow 500-559) two of the three called-feasible courses missed at 8 m/s
+    /// had 5 % or less to spare on the margins' radius at a pair, the third 15 %
+    /// (docs/model.md, Courses).
+    pub margins_allowance: f64,
 }
 
 impl Default for FeasibilityParams {
@@ -60,6 +70,7 @@ impl Default for FeasibilityParams {
         Self {
             path_allowance: 1.03,
             lag_fraction: 0.5,
+            margins_allowance: 1.1,
         }
     }
 }
@@ -78,6 +89,12 @@ impl FeasibilityParams {
             self.lag_fraction,
             0.0,
             5.0,
+        );
+        c.within(
+            &format!("{prefix}.margins_allowance"),
+            self.margins_allowance,
+            1.0,
+            3.0,
         );
     }
 }
@@ -335,6 +352,7 @@ impl<'a> Assessor<'a> {
             }
         }
         let (r_robot, limit, _) = best.unwrap_or((f64::INFINITY, TurnLimit::Margins, 0.0));
+
         // the edge change between the arcs, from one edge to the other: the time the path's
         // curvature takes to change sides, the lower level's slew rate and PD law carrying the
         // inclination through the ski's curvature law (eq. 1); a linear change of the curvature
@@ -349,8 +367,15 @@ impl<'a> Assessor<'a> {
         } else {
             0.0
         };
-        let reach_y = if r_robot.is_finite() {
-            lateral_reach(dx, r_robot, lt)
+        // where the margins limit the turn, the robot is not taken to hold it to the last
+        // degree (point 3)
+        let r_fit = if limit == TurnLimit::Margins {
+            r_robot * s.feasibility.margins_allowance
+        } else {
+            r_robot
+        };
+        let reach_y = if r_fit.is_finite() {
+            lateral_reach(dx, r_fit, lt)
         } else {
             0.0
         };
@@ -366,7 +391,7 @@ impl<'a> Assessor<'a> {
                 gate,
                 speed_mps: v_turn,
                 needed_radius_m: needed,
-                robot_radius_m: r_robot,
+                robot_radius_m: r_fit,
                 limit,
                 edge_change_m: lt,
                 allowance_m: late,

@@ -706,6 +706,10 @@ mod tests {
                 "[feasibility]\nlag_fraction = -1.0\n",
                 "feasibility.lag_fraction",
             ),
+            (
+                "[feasibility]\nmargins_allowance = 0.8\n",
+                "feasibility.margins_allowance",
+            ),
             ("seed = -3\n", "seed"),
         ];
         for (text, needle) in cases {

@@ -354,6 +354,34 @@ fn a_course_the_robot_cannot_get_down_in_time_is_not_feasible() {
 }
 
 #[test]
+fn where_the_margins_limit_the_turn_the_robot_is_not_taken_to_hold_them_to_the_last_degree() {
+    // a generated course on fast snow (tuning seed 5169 of the random check): the last pairs at
+    // 7-8.5 m/s, where the inclination margins limit the turns; the line needs 5 % more radius
+    // than the margins allow at the last gate, and the robot, at its margins, lifts a ski there
+    // and misses the gate. With the margins' allowance the test calls it infeasible and says so.
+    let toml = |allowance: f64| {
+        format!(
+            "seed = 5169\n[terrain]\nslope_deg = 6.93\nbumps_rms_m = 0.0129\n[snow]\nfriction = 0.061\n[course]\nstart_speed_mps = 1.11\n[course.generator]\n[contact]\nlateral_friction = 0.62\n[mismatch]\nmass_scale = 1.035\n[feasibility]\nmargins_allowance = {allowance}\n"
+        )
+    };
+    let (bare, _) = run(&Scenario::from_toml(&toml(1.0), "margins").unwrap());
+    assert_eq!(
+        bare.course_feasible,
+        Some(true),
+        "{:?}",
+        bare.course_infeasible_reason
+    );
+    assert_eq!(bare.outcome, Outcome::MissedGate);
+    let default = skibot_sim::feasibility::FeasibilityParams::default().margins_allowance;
+    let mut s = Scenario::from_toml(&toml(default), "margins").unwrap();
+    s.resolve();
+    let terrain = s.validate(Path::new("."), "test").unwrap();
+    let f = skibot_sim::feasibility::assess(&s, &terrain).expect("gates");
+    assert!(!f.feasible);
+    assert!(f.reason.contains("inclination margins"), "{}", f.reason);
+}
+
+#[test]
 fn the_generator_makes_feasible_and_infeasible_courses() {
     let base = Scenario::from_toml("[course.generator]\ngates = 6\n", "gen").unwrap();
     let (mut yes, mut no) = (0, 0);
