@@ -541,24 +541,31 @@ impl Plant {
         speed: f64,
         pose: &InitialPose,
     ) -> Self {
-        let stance = skibot_model::zmp::Stance {
-            theta: [pose.inclination_deg.to_radians(), 0.0, 0.0],
-            lc: [pose.stance_height_m, 0.0, 0.0],
-            q3: [pose.torso_deg.to_radians(), 0.0, 0.0],
+        // the stance at inclination `theta` to the snow line between the feet
+        let stance = |theta: f64| {
+            skibot_model::zmp::Stance {
+                theta: [theta, 0.0, 0.0],
+                lc: [pose.stance_height_m, 0.0, 0.0],
+                q3: [pose.torso_deg.to_radians(), 0.0, 0.0],
+            }
+            .coordinates(&model.robot.legs)
+            .0
         };
-        let (q0, _, _) = stance.coordinates(&model.robot.legs);
+        let theta = pose.inclination_deg.to_radians();
         // stand on the snow under both feet (the irregularities tilt the snow line), sunk in by
-        // the static penetration under the weight
+        // the static penetration under the weight; levelled, the body keeps its inclination to
+        // the slope and the legs take up the snow line's tilt
         let fr = model.frame(start[0], start[1], heading);
         let sink = 0.5 * model.robot.body.total_mass * model.snow.gravity_mps2 * fr.n[2]
             / model.contact.stiffness_npm;
-        let mut q = q0;
+        let mut q = stance(theta);
         for _ in 0..3 {
             let kin = model.robot.body.kinematics(&q);
             let (pl, pr) = (kin.origin[dof::LEFT], kin.origin[dof::RIGHT]);
             let gl = model.ski_ground(&fr, start[0], start[1], pl.x, 0.0).0;
             let gr = model.ski_ground(&fr, start[0], start[1], pr.x, 0.0).0;
             let tilt = ((gl - gr) / (pl.x - pr.x)).atan();
+            let q0 = stance(if pose.levelled { theta - tilt } else { theta });
             let (s, c) = tilt.sin_cos();
             q = q0;
             // rotate the whole stance about the MSP by the snow line's tilt, then lift it
@@ -567,18 +574,38 @@ impl Plant {
             q[dof::Z] = s * y + c * z + 0.5 * (gl + gr) - sink;
             q[dof::ROLL] = q0[dof::ROLL] + tilt;
         }
-        // moving with the snow as it passes under the skis: rising and rolling at its rates, so
-        // that the first contact is the resting one
+        // moving with the snow as it passes under the skis, so that the first contact is the
+        // resting one: rising and rolling at its rates, or, levelled, rising at its mean rate
+        // with each leg following the snow under its ski
         let mut qd = [0.0; NQ];
         {
-            let kin = model.robot.body.kinematics(&q);
+            let body = &model.robot.body;
+            let kin = body.kinematics(&q);
             let (pl, pr) = (kin.origin[dof::LEFT], kin.origin[dof::RIGHT]);
             let rl = model.ski_ground(&fr, start[0], start[1], pl.x, speed).2;
             let rr = model.ski_ground(&fr, start[0], start[1], pr.x, speed).2;
-            let roll_rate = (rl - rr) / (pl.x - pr.x);
-            qd[dof::ROLL] = roll_rate;
-            // the pelvis origin's rise such that both feet follow the snow
-            qd[dof::Z] = 0.5 * (rl + rr) - roll_rate * 0.5 * (pl.x + pr.x - 2.0 * q[dof::Y]);
+            if pose.levelled {
+                qd[dof::Z] = 0.5 * (rl + rr);
+                // each foot's height against its pelvis' rise and its own leg's extension
+                let h = 1e-7;
+                let foot = |q: &QVec, b: usize| body.kinematics(q).origin[b].y;
+                for (b, rate) in [(dof::LEFT, rl), (dof::RIGHT, rr)] {
+                    let mut qz = q;
+                    qz[dof::Z] += h;
+                    let mut qe = q;
+                    qe[b] += h;
+                    let by_z = (foot(&qz, b) - foot(&q, b)) / h;
+                    let by_e = (foot(&qe, b) - foot(&q, b)) / h;
+                    if by_e.abs() > 1e-6 {
+                        qd[b] = (rate - by_z * qd[dof::Z]) / by_e;
+                    }
+                }
+            } else {
+                let roll_rate = (rl - rr) / (pl.x - pr.x);
+                qd[dof::ROLL] = roll_rate;
+                // the pelvis origin's rise such that both feet follow the snow
+                qd[dof::Z] = 0.5 * (rl + rr) - roll_rate * 0.5 * (pl.x + pr.x - 2.0 * q[dof::Y]);
+            }
         }
         let c = Continuous {
             q,

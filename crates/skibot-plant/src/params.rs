@@ -152,6 +152,11 @@ pub struct InitialPose {
     pub inclination_deg: f64,
     /// Torso angle `q3`, deg (0).
     pub torso_deg: f64,
+    /// The robot starts levelled on the snow under its skis: the body at `inclination_deg` to
+    /// the slope and each leg reaching the snow under its own ski, its extension following the
+    /// snow as it passes under the ski, as the lower level's leveling holds it (true). False:
+    /// the whole stance tilted with the snow line between the skis, rolling with it.
+    pub levelled: bool,
 }
 
 impl Default for InitialPose {
@@ -160,6 +165,7 @@ impl Default for InitialPose {
             stance_height_m: 0.30,
             inclination_deg: 0.0,
             torso_deg: 0.0,
+            levelled: false,
         }
     }
 }

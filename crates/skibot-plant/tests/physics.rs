@@ -393,3 +393,61 @@ fn beyond_the_edges_grip_the_turn_opens_and_friction_grows() {
         tr.accel
     );
 }
+
+/// Snow tilted across the slope under the skis, the tilt changing along it: `0.05 y +
+/// 0.03 y sin(2 pi x / 3)` above a flat base.
+fn tilted_snow() -> Terrain {
+    let cell = 0.05;
+    let (nx, ny) = (401, 41);
+    let mut text = format!("ncols {nx}\nnrows {ny}\nxllcenter 0\nyllcenter -1\ncellsize {cell}\n");
+    for j in (0..ny).rev() {
+        let y = -1.0 + j as f64 * cell;
+        let row: Vec<String> = (0..nx)
+            .map(|i| {
+                let x = i as f64 * cell;
+                let s = (std::f64::consts::TAU * x / 3.0).sin();
+                format!("{:.6}", 0.05 * y + 0.03 * y * s)
+            })
+            .collect();
+        text.push_str(&row.join(" "));
+        text.push('\n');
+    }
+    let mut t = Terrain::plane(0.0, 20.0, 2.0);
+    t.bumps = Some(skibot_world::HeightGrid::parse_esri_ascii(&text, "test").unwrap());
+    t
+}
+
+#[test]
+fn a_levelled_start_stands_upright_with_each_ski_resting_on_the_snow() {
+    // on snow tilted under the skis: levelled, the body at its inclination to the slope and
+    // the legs taking up the tilt; otherwise the whole stance tilted with the snow. Either way
+    // both skis rest on the snow, sunk in equally, with no gap closing or opening (the normal
+    // forces the static ones, no damping), so that neither start begins with a jolt.
+    for levelled in [true, false] {
+        let mut m = model(Integrator::SemiImplicitEuler, 2);
+        m.terrain = tilted_snow();
+        let weight = m.robot.body.total_mass * m.snow.gravity_mps2;
+        let pose = InitialPose {
+            levelled,
+            ..Default::default()
+        };
+        let p = Plant::new(m, [4.0, 0.0], 0.0, 2.0, &pose);
+        let roll = p.state.c.q[dof::ROLL];
+        let legs = p.state.c.q[dof::LEFT] - p.state.c.q[dof::RIGHT];
+        let normal = p.state.truth.normal;
+        println!("levelled {levelled}: roll {roll:.4} rad, legs differ by {legs:.4} m, normal forces {normal:?} N");
+        if levelled {
+            assert!(roll.abs() < 1e-9, "upright: {roll}");
+            assert!(legs.abs() > 5e-3, "the legs take up the tilt: {legs}");
+        } else {
+            assert!(roll.abs() > 0.02, "tilted with the snow: {roll}");
+            assert!(legs.abs() < 1e-9, "{legs}");
+        }
+        for f in normal {
+            assert!(
+                (f - 0.5 * weight).abs() < 0.02 * weight,
+                "each ski carries half the weight at rest: {normal:?} of {weight}"
+            );
+        }
+    }
+}
