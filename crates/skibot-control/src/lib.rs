@@ -57,6 +57,12 @@ pub struct ControlParams {
     /// inclination unit (below), Hz (0.2). The inclination unit feels the turn's centrifugal
     /// acceleration; the controller takes it out with its own turn model before fusing.
     pub tilt_fusion_hz: f64,
+    /// For this long from the start, s (0.05), the roll's fusion and the `psi` filter average
+    /// every inclination reading so far (a gain of `1 / n` over `n` readings, where it is above
+    /// the filter's own): a single first reading, taken while the robot settles onto the snow,
+    /// does not set the estimate for the filter's whole time constant. 0: the first reading
+    /// sets it.
+    pub alignment_s: f64,
     /// Cut-off of the low-pass filter on the GPS speed, Hz (0.5).
     pub speed_filter_hz: f64,
     /// Cut-off of the filter on encoder-differenced rates, Hz (40).
@@ -177,6 +183,7 @@ impl Default for ControlParams {
             gravity_mps2: 9.81,
             psi_filter_hz: 2.0,
             tilt_fusion_hz: 0.2,
+            alignment_s: 0.05,
             speed_filter_hz: 0.5,
             rate_filter_hz: 40.0,
             stability_threshold: 0.75,
@@ -227,6 +234,7 @@ impl ControlParams {
         c.positive(&f("gravity_mps2"), self.gravity_mps2, 30.0);
         c.positive(&f("psi_filter_hz"), self.psi_filter_hz, FILTER_HZ_MAX);
         c.positive(&f("tilt_fusion_hz"), self.tilt_fusion_hz, FILTER_HZ_MAX);
+        c.within(&f("alignment_s"), self.alignment_s, 0.0, 10.0);
         c.positive(&f("rate_filter_hz"), self.rate_filter_hz, FILTER_HZ_MAX);
         c.positive(&f("speed_filter_hz"), self.speed_filter_hz, FILTER_HZ_MAX);
         c.within(
@@ -729,8 +737,17 @@ impl LowLevelController {
             let tilt_rate = s.gyro_rate - self.theta_rate;
             self.snow_tilt_lp += self.a_level * (tilt_rate - self.snow_tilt_lp);
             self.snow_tilt_rate_hp = tilt_rate - self.snow_tilt_lp;
-            self.roll += self.a_tilt * (roll_ref - self.roll);
-            self.psi += self.a_psi * ((self.roll - theta) - self.psi);
+            // over the alignment, each filter averages every reading so far (a gain of 1 / n
+            // over n readings): a single first reading does not set the estimate for the
+            // filter's whole time constant
+            let n = self.tick as f64 + 1.0;
+            let avg = if n * dt <= p.alignment_s {
+                1.0 / n
+            } else {
+                0.0
+            };
+            self.roll += self.a_tilt.max(avg) * (roll_ref - self.roll);
+            self.psi += self.a_psi.max(avg) * ((self.roll - theta) - self.psi);
         } else {
             self.roll = roll_ref;
             self.psi = roll_ref - theta;
@@ -1199,6 +1216,46 @@ mod tests {
         );
         // at speed the carving band does not reach upright: the turn must be entered
         assert!(fast[1][0] > 0.05, "{fast:?}");
+    }
+
+    #[test]
+    fn a_first_reading_off_the_truth_does_not_set_the_ground_inclination() {
+        // standing upright on level snow at 2 m/s: the inclination unit's first reading is
+        // 0.1 rad off (the robot settling onto the snow), the rest read the level snow. With
+        // the alignment the estimate of psi averages it away within the alignment; with none,
+        // the first reading sets psi, and its filter carries it for its time constant
+        let run = |alignment_s: f64| {
+            let mut c = controller(ControlParams {
+                alignment_s,
+                ..Default::default()
+            });
+            let q = c.model.legs.knee_angle(0.3);
+            let w = c.model.body.total_mass * 9.81;
+            let mut psi = 0.0;
+            for k in 0..60 {
+                let s = SensorFrame {
+                    t: k as f64 * 1e-3,
+                    encoders: [q, q, 0.0],
+                    force: [0.5 * w, 0.5 * w],
+                    inclination: if k == 0 { 0.1 } else { 0.0 },
+                    gps_speed: 2.0,
+                    gps_time: 0.0,
+                    gps_fresh: true,
+                    ..Default::default()
+                };
+                let cmd = LowerCommand {
+                    stance_height: 0.3,
+                    ..Default::default()
+                };
+                psi = c.step(&s, &cmd).1.psi;
+            }
+            psi
+        };
+        let (aligned, first) = (run(ControlParams::default().alignment_s), run(0.0));
+        assert!(aligned.abs() < 0.01, "aligned: psi {aligned} after 60 ms");
+        assert!(first > 4.0 * aligned.abs(), "{first} against {aligned}");
+        assert!(first > 0.03, "the first reading sets psi without: {first}");
+        println!("psi after 60 ms: {aligned} aligned, {first} without");
     }
 
     #[test]

@@ -295,6 +295,60 @@ impl PlantModel {
         (g / total, slope / total, rate / total)
     }
 
+    /// Settles the robot at the start, as one already standing on its skis: the pelvis's
+    /// height and roll (how deep each ski sinks in), the edges' hold across the slope (the
+    /// anchors, shifted together) and the motor torques such that no coordinate accelerates.
+    /// The accelerations are smooth in these six unknowns (both skis on the snow), so a few
+    /// Newton steps on a finite-difference Jacobian find them; where that fails (a pose that
+    /// cannot rest), the state is left as given and no torque is returned.
+    fn settle(&self, c: &mut Continuous, anchor: &mut [f64; 2]) -> [f64; 3] {
+        let acc = |u: &[f64; 6]| -> Option<[f64; 6]> {
+            let mut s = *c;
+            s.q[dof::Z] += u[0];
+            s.q[dof::ROLL] += u[1];
+            let an = [anchor[0] + u[2], anchor[1] + u[2]];
+            let m = [u[3], u[4], u[5]];
+            let (d, _) = self.evaluate(&s, None, &m, &an, 0.0).ok()?;
+            Some(d.qd)
+        };
+        let mut u = [0.0; 6];
+        let scale = [1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4];
+        for _ in 0..8 {
+            let Some(r) = acc(&u) else { break };
+            if r.iter().all(|a| a.abs() < 1e-9) {
+                break;
+            }
+            let mut j = nalgebra::Matrix6::<f64>::zeros();
+            for k in 0..6 {
+                let mut v = u;
+                v[k] += scale[k];
+                let Some(rk) = acc(&v) else { return [0.0; 3] };
+                for i in 0..6 {
+                    j[(i, k)] = (rk[i] - r[i]) / scale[k];
+                }
+            }
+            let rhs = nalgebra::Vector6::from_iterator(r.iter().map(|a| -a));
+            let Some(du) = j.lu().solve(&rhs) else { break };
+            if !du.iter().all(|d| d.is_finite()) {
+                break;
+            }
+            for k in 0..6 {
+                u[k] += du[k];
+            }
+        }
+        let env = self.motor_envelope(0.0);
+        let ok = acc(&u).is_some_and(|r| r.iter().all(|a| a.abs() < 1e-3))
+            && u[3..].iter().all(|m| *m >= env[0] && *m <= env[1]);
+        if !ok {
+            return [0.0; 3];
+        }
+        c.q[dof::Z] += u[0];
+        c.q[dof::ROLL] += u[1];
+        anchor[0] += u[2];
+        anchor[1] += u[2];
+        [u[3], u[4], u[5]]
+    }
+
     fn gear_force(&self, e: f64, knee_torque: f64) -> f64 {
         let l = self.robot.legs.segment;
         let s = (1.0 - (e / (2.0 * l)).powi(2)).max(1e-9).sqrt();
@@ -615,8 +669,15 @@ impl Plant {
             phi: heading,
             v: speed,
         };
+        let mut c = c;
         let kin = model.robot.body.kinematics(&q);
-        let anchor = [kin.origin[dof::LEFT].x, kin.origin[dof::RIGHT].x];
+        let mut anchor = [kin.origin[dof::LEFT].x, kin.origin[dof::RIGHT].x];
+        let torque = if pose.holding {
+            model.settle(&mut c, &mut anchor)
+        } else {
+            [0.0; 3]
+        };
+        let kin = model.robot.body.kinematics(&c.q);
         let mut state = PlantState {
             t: 0.0,
             c,
@@ -627,13 +688,17 @@ impl Plant {
             truth: Truth::default(),
             push: 0.0,
             kin,
-            kin_q: q,
+            kin_q: c.q,
             prev_roll: 0.0,
         };
-        if let Ok((_, truth)) = model.evaluate(&c, Some(&kin), &[0.0; 3], &anchor, 0.0) {
+        let ki = model.robot.motor.servo_ki;
+        if ki > 0.0 {
+            state.servo_integral = torque.map(|t| t / ki);
+        }
+        if let Ok((_, truth)) = model.evaluate(&c, Some(&kin), &torque, &anchor, 0.0) {
             state.truth = truth;
         }
-        state.prev_roll = q[dof::ROLL] + state.truth.psi_base;
+        state.prev_roll = c.q[dof::ROLL] + state.truth.psi_base;
         Self { model, state }
     }
 

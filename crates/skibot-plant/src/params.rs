@@ -157,6 +157,11 @@ pub struct InitialPose {
     /// snow as it passes under the ski, as the lower level's leveling holds it (true). False:
     /// the whole stance tilted with the snow line between the skis, rolling with it.
     pub levelled: bool,
+    /// The motors start holding the stance (true): their servos' integrators carry the torques
+    /// under which the legs and the torso do not accelerate, as on a robot already standing on
+    /// its skis. False: the motors start from no torque, and the robot sags onto them in its
+    /// first milliseconds.
+    pub holding: bool,
 }
 
 impl Default for InitialPose {
@@ -166,6 +171,7 @@ impl Default for InitialPose {
             inclination_deg: 0.0,
             torso_deg: 0.0,
             levelled: false,
+            holding: true,
         }
     }
 }

@@ -427,8 +427,11 @@ fn a_levelled_start_stands_upright_with_each_ski_resting_on_the_snow() {
         let mut m = model(Integrator::SemiImplicitEuler, 2);
         m.terrain = tilted_snow();
         let weight = m.robot.body.total_mass * m.snow.gravity_mps2;
+        // (the placement alone: not settled on the motors, which moves the roll by how the
+        // weight shares between the skis)
         let pose = InitialPose {
             levelled,
+            holding: false,
             ..Default::default()
         };
         let p = Plant::new(m, [4.0, 0.0], 0.0, 2.0, &pose);
@@ -448,6 +451,33 @@ fn a_levelled_start_stands_upright_with_each_ski_resting_on_the_snow() {
                 (f - 0.5 * weight).abs() < 0.02 * weight,
                 "each ski carries half the weight at rest: {normal:?} of {weight}"
             );
+        }
+    }
+}
+
+#[test]
+fn a_settled_start_has_the_robot_at_rest_on_its_motors() {
+    // holding: the pelvis's height and roll, the edges' hold and the motor torques such that
+    // nothing accelerates at the start, on the plane and on snow tilted under the skis;
+    // without, the unpowered legs sag under the weight in the first instant
+    for terrain in [Terrain::plane(7.0, 100.0, 40.0), tilted_snow()] {
+        for holding in [true, false] {
+            let mut m = model(Integrator::SemiImplicitEuler, 2);
+            m.terrain = terrain.clone();
+            let pose = InitialPose {
+                holding,
+                ..Default::default()
+            };
+            let p = Plant::new(m, [4.0, 0.0], 0.0, 2.0, &pose);
+            let qdd = p.state.truth.qdd;
+            let worst = qdd.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            println!("holding {holding}: accelerations {qdd:?}");
+            if holding {
+                assert!(worst < 1e-6, "at rest: {qdd:?}");
+                assert!(p.state.truth.motor_torque.iter().any(|t| t.abs() > 1e-3));
+            } else {
+                assert!(worst > 0.1, "the legs sag: {qdd:?}");
+            }
         }
     }
 }

@@ -710,6 +710,7 @@ mod tests {
                 "[feasibility]\nmargins_allowance = 0.8\n",
                 "feasibility.margins_allowance",
             ),
+            ("[control]\nalignment_s = -0.5\n", "control.alignment_s"),
             ("seed = -3\n", "seed"),
         ];
         for (text, needle) in cases {
