@@ -57,11 +57,11 @@ pub struct ControlParams {
     /// inclination unit (below), Hz (0.2). The inclination unit feels the turn's centrifugal
     /// acceleration; the controller takes it out with its own turn model before fusing.
     pub tilt_fusion_hz: f64,
-    /// For this long from the start, s (0.05), the roll's fusion and the `psi` filter average
-    /// every inclination reading so far (a gain of `1 / n` over `n` readings, where it is above
-    /// the filter's own): a single first reading, taken while the robot settles onto the snow,
-    /// does not set the estimate for the filter's whole time constant. 0: the first reading
-    /// sets it.
+    /// For this long from the start, s (0.05), the roll's fusion averages every inclination
+    /// reading so far and the `psi` filter follows the fused roll with the same gain (`1 / n`
+    /// after `n` readings, where it is above the filter's own): a single first reading, taken
+    /// while the robot settles onto the snow, does not set the estimate for the filter's whole
+    /// time constant. 0: the first reading sets it.
     pub alignment_s: f64,
     /// Cut-off of the low-pass filter on the GPS speed, Hz (0.5).
     pub speed_filter_hz: f64,
@@ -737,9 +737,12 @@ impl LowLevelController {
             let tilt_rate = s.gyro_rate - self.theta_rate;
             self.snow_tilt_lp += self.a_level * (tilt_rate - self.snow_tilt_lp);
             self.snow_tilt_rate_hp = tilt_rate - self.snow_tilt_lp;
-            // over the alignment, each filter averages every reading so far (a gain of 1 / n
-            // over n readings): a single first reading does not set the estimate for the
-            // filter's whole time constant
+            // over the alignment, the roll's fusion averages every reading so far (a gain of
+            // 1 / n over n readings) and psi, low-passing the fused roll, follows it with the
+            // same gain (so it weighs the first reading as the mean of 1 / k over the n ticks,
+            // 9 % after 50: averaging the raw readings instead, noisier on bumps, did worse on
+            // tuning seeds): a single first reading does not set either for its filter's whole
+            // time constant
             let n = self.tick as f64 + 1.0;
             let avg = if n * dt <= p.alignment_s {
                 1.0 / n
@@ -1253,7 +1256,7 @@ mod tests {
         };
         let (aligned, first) = (run(ControlParams::default().alignment_s), run(0.0));
         assert!(aligned.abs() < 0.01, "aligned: psi {aligned} after 60 ms");
-        assert!(first > 4.0 * aligned.abs(), "{first} against {aligned}");
+        assert!(first > 10.0 * aligned.abs(), "{first} against {aligned}");
         assert!(first > 0.03, "the first reading sets psi without: {first}");
         println!("psi after 60 ms: {aligned} aligned, {first} without");
     }

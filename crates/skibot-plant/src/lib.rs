@@ -300,7 +300,9 @@ impl PlantModel {
     /// anchors, shifted together) and the motor torques such that no coordinate accelerates.
     /// The accelerations are smooth in these six unknowns (both skis on the snow), so a few
     /// Newton steps on a finite-difference Jacobian find them; where that fails (a pose that
-    /// cannot rest), the state is left as given and no torque is returned.
+    /// cannot rest), the state is left as given and no torque is returned. A controller that
+    /// disables its motors (`MotorCommand::enable` false) lets go of the torques at its first
+    /// tick.
     fn settle(&self, c: &mut Continuous, anchor: &mut [f64; 2]) -> [f64; 3] {
         let acc = |u: &[f64; 6]| -> Option<[f64; 6]> {
             let mut s = *c;
@@ -336,10 +338,25 @@ impl PlantModel {
                 u[k] += du[k];
             }
         }
-        let env = self.motor_envelope(0.0);
-        let ok = acc(&u).is_some_and(|r| r.iter().all(|a| a.abs() < 1e-3))
-            && u[3..].iter().all(|m| *m >= env[0] && *m <= env[1]);
-        if !ok {
+        // at rest means: nothing accelerates, both skis carry load, the pose moved by no more
+        // than the snow's give (a few cm, a few degrees), and the torques within what each
+        // motor gives at its speed now
+        let w = self.motor_speeds(&c.q, &c.qd);
+        let mut s = *c;
+        s.q[dof::Z] += u[0];
+        s.q[dof::ROLL] += u[1];
+        let an = [anchor[0] + u[2], anchor[1] + u[2]];
+        let rest = self
+            .evaluate(&s, None, &[u[3], u[4], u[5]], &an, 0.0)
+            .ok()
+            .is_some_and(|(d, truth)| {
+                d.qd.iter().all(|a| a.abs() < 1e-3) && truth.normal.iter().all(|f| *f > 0.0)
+            });
+        let within = (0..3).all(|i| {
+            let env = self.motor_envelope(w[i]);
+            u[3 + i] >= env[0] && u[3 + i] <= env[1]
+        });
+        if !(rest && within && u[0].abs() < 0.05 && u[1].abs() < 0.1) {
             return [0.0; 3];
         }
         c.q[dof::Z] += u[0];
@@ -672,7 +689,8 @@ impl Plant {
         let mut c = c;
         let kin = model.robot.body.kinematics(&q);
         let mut anchor = [kin.origin[dof::LEFT].x, kin.origin[dof::RIGHT].x];
-        let torque = if pose.holding {
+        // (the servos hold a torque through their integrators: without one, nothing to settle on)
+        let torque = if pose.holding && model.robot.motor.servo_ki > 0.0 {
             model.settle(&mut c, &mut anchor)
         } else {
             [0.0; 3]

@@ -154,13 +154,16 @@ pub struct InitialPose {
     pub torso_deg: f64,
     /// The robot starts levelled on the snow under its skis: the body at `inclination_deg` to
     /// the slope and each leg reaching the snow under its own ski, its extension following the
-    /// snow as it passes under the ski, as the lower level's leveling holds it (true). False:
-    /// the whole stance tilted with the snow line between the skis, rolling with it.
+    /// snow as it passes under the ski, as the lower level's leveling holds it (true; settled
+    /// by `holding`, the body's roll moves by how the weight shares between the skis). False,
+    /// the default: the whole stance tilted with the snow line between the skis, rolling with
+    /// it.
     pub levelled: bool,
-    /// The motors start holding the stance (true): their servos' integrators carry the torques
-    /// under which the legs and the torso do not accelerate, as on a robot already standing on
-    /// its skis. False: the motors start from no torque, and the robot sags onto them in its
-    /// first milliseconds.
+    /// The robot starts settled on its skis (true): the pelvis's height and roll, the edges'
+    /// hold and the motor torques, carried by the servos' integrators, such that nothing
+    /// accelerates, as on a robot already standing on its skis (not where `motor.servo_ki` is
+    /// 0, or no such rest is near the pose). False: the motors start from no torque, and the
+    /// robot sags onto them in its first milliseconds.
     pub holding: bool,
 }
 

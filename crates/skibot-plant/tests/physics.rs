@@ -468,10 +468,26 @@ fn a_settled_start_has_the_robot_at_rest_on_its_motors() {
                 holding,
                 ..Default::default()
             };
-            let p = Plant::new(m, [4.0, 0.0], 0.0, 2.0, &pose);
+            let mut p = Plant::new(m, [4.0, 0.0], 0.0, 2.0, &pose);
             let qdd = p.state.truth.qdd;
             let worst = qdd.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            println!("holding {holding}: accelerations {qdd:?}");
+            // and the servos, told to hold still, go on holding: the legs do not sag over the
+            // first 20 ms
+            let e0 = p.state.c.q[dof::LEFT] + p.state.c.q[dof::RIGHT];
+            let hold = MotorCommand {
+                velocity: [0.0; 3],
+                enable: true,
+            };
+            for _ in 0..20 {
+                p.step(1e-3, &hold).unwrap();
+            }
+            let sag = (p.state.c.q[dof::LEFT] + p.state.c.q[dof::RIGHT] - e0).abs();
+            println!("holding {holding}: accelerations {qdd:?}, legs moved {sag:e} m in 20 ms");
+            if holding {
+                assert!(sag < 1e-4, "the servos hold: {sag}");
+            } else {
+                assert!(sag > 1e-4, "{sag}");
+            }
             if holding {
                 assert!(worst < 1e-6, "at rest: {qdd:?}");
                 assert!(p.state.truth.motor_torque.iter().any(|t| t.abs() > 1e-3));

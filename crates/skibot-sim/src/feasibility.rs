@@ -120,7 +120,8 @@ pub struct PairFeasibility {
     pub speed_mps: f64,
     /// The radius the line between the two passing points needs, m.
     pub needed_radius_m: f64,
-    /// The tightest radius the robot can hold at that speed, m.
+    /// The tightest radius the test takes the robot to hold at that speed, m: where the
+    /// margins limit it, `feasibility.margins_allowance` times the margins' radius.
     pub robot_radius_m: f64,
     /// What limits the robot's radius.
     pub limit: TurnLimit,
@@ -254,6 +255,9 @@ struct PairTry {
     dx: f64,
     dy: f64,
     reach_y: f64,
+    /// What the turns reach at the margins' own radius: where navigation narrows its line
+    /// (it plans within its turn limits, with no allowance).
+    reach_nav: f64,
 }
 
 /// What every pair of one course is assessed with: the robot's own model and controller, the
@@ -374,11 +378,14 @@ impl<'a> Assessor<'a> {
         } else {
             r_robot
         };
-        let reach_y = if r_fit.is_finite() {
-            lateral_reach(dx, r_fit, lt)
-        } else {
-            0.0
+        let reach = |r: f64| {
+            if r.is_finite() {
+                lateral_reach(dx, r, lt)
+            } else {
+                0.0
+            }
         };
+        let (reach_y, reach_nav) = (reach(r_fit), reach(r_robot));
         // the radius the line needs (two arcs, no edge change): dx = 2 r sin(th), th = 2 atan(dy/dx)
         let th = 2.0 * (dy / dx.max(1e-6)).atan();
         let needed = if dy < 1e-9 {
@@ -408,6 +415,7 @@ impl<'a> Assessor<'a> {
             dx,
             dy,
             reach_y,
+            reach_nav,
         }
     }
 }
@@ -462,7 +470,9 @@ pub fn assess(s: &Scenario, terrain: &Terrain) -> Option<Feasibility> {
     for i in 0..gates.len() {
         let mut t = assessor.pair(i, prev, v, wide, late);
         // navigation narrows its passing point only where the turns do not fit
-        if t.reach_y < t.dy && near < wide {
+        // navigation narrows its passing point only where the line is tighter than its own
+        // turn limits (with no allowance)
+        if t.reach_nav < t.dy && near < wide {
             t = assessor.pair(i, prev, v, near, late);
         }
         late = t.late_next;
