@@ -304,15 +304,18 @@ impl PlantModel {
     /// disables its motors (`MotorCommand::enable` false) lets go of the torques at its first
     /// tick.
     fn settle(&self, c: &mut Continuous, anchor: &mut [f64; 2]) -> [f64; 3] {
-        let acc = |u: &[f64; 6]| -> Option<[f64; 6]> {
+        // the state and anchors the unknowns `u` make, and what the dynamics do there
+        let apply = |u: &[f64; 6]| {
             let mut s = *c;
             s.q[dof::Z] += u[0];
             s.q[dof::ROLL] += u[1];
-            let an = [anchor[0] + u[2], anchor[1] + u[2]];
-            let m = [u[3], u[4], u[5]];
-            let (d, _) = self.evaluate(&s, None, &m, &an, 0.0).ok()?;
-            Some(d.qd)
+            (s, [anchor[0] + u[2], anchor[1] + u[2]])
         };
+        let eval = |u: &[f64; 6]| {
+            let (s, an) = apply(u);
+            self.evaluate(&s, None, &[u[3], u[4], u[5]], &an, 0.0).ok()
+        };
+        let acc = |u: &[f64; 6]| eval(u).map(|(d, _)| d.qd);
         let mut u = [0.0; 6];
         let scale = [1e-6, 1e-6, 1e-6, 1e-4, 1e-4, 1e-4];
         for _ in 0..8 {
@@ -342,16 +345,9 @@ impl PlantModel {
         // than the snow's give (a few cm, a few degrees), and the torques within what each
         // motor gives at its speed now
         let w = self.motor_speeds(&c.q, &c.qd);
-        let mut s = *c;
-        s.q[dof::Z] += u[0];
-        s.q[dof::ROLL] += u[1];
-        let an = [anchor[0] + u[2], anchor[1] + u[2]];
-        let rest = self
-            .evaluate(&s, None, &[u[3], u[4], u[5]], &an, 0.0)
-            .ok()
-            .is_some_and(|(d, truth)| {
-                d.qd.iter().all(|a| a.abs() < 1e-3) && truth.normal.iter().all(|f| *f > 0.0)
-            });
+        let rest = eval(&u).is_some_and(|(d, truth)| {
+            d.qd.iter().all(|a| a.abs() < 1e-3) && truth.normal.iter().all(|f| *f > 0.0)
+        });
         let within = (0..3).all(|i| {
             let env = self.motor_envelope(w[i]);
             u[3 + i] >= env[0] && u[3 + i] <= env[1]
@@ -359,10 +355,7 @@ impl PlantModel {
         if !(rest && within && u[0].abs() < 0.05 && u[1].abs() < 0.1) {
             return [0.0; 3];
         }
-        c.q[dof::Z] += u[0];
-        c.q[dof::ROLL] += u[1];
-        anchor[0] += u[2];
-        anchor[1] += u[2];
+        (*c, *anchor) = apply(&u);
         [u[3], u[4], u[5]]
     }
 
