@@ -650,16 +650,11 @@ impl Plant {
             let rr = model.ski_ground(&fr, start[0], start[1], pr.x, speed).2;
             if pose.levelled {
                 qd[dof::Z] = 0.5 * (rl + rr);
-                // each foot's height against its pelvis' rise and its own leg's extension
-                let h = 1e-7;
-                let foot = |q: &QVec, b: usize| body.kinematics(q).origin[b].y;
+                // each foot's height rate from its pelvis' rise and its own leg's extension
+                // (the foot's Jacobian)
                 for (b, rate) in [(dof::LEFT, rl), (dof::RIGHT, rr)] {
-                    let mut qz = q;
-                    qz[dof::Z] += h;
-                    let mut qe = q;
-                    qe[b] += h;
-                    let by_z = (foot(&qz, b) - foot(&q, b)) / h;
-                    let by_e = (foot(&qe, b) - foot(&q, b)) / h;
+                    let jac = body.point_jacobian(&kin, b, kin.origin[b]);
+                    let (by_z, by_e) = (jac[dof::Z].y, jac[b].y);
                     if by_e.abs() > 1e-6 {
                         qd[b] = (rate - by_z * qd[dof::Z]) / by_e;
                     }

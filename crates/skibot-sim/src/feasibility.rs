@@ -60,7 +60,7 @@ pub struct FeasibilityParams {
     /// At its margins the robot lifts a ski on the snow's bumps and does not hold the turn
     /// to the last degree (point 3): on tuning seeds (random conditions 5100-5399, generated
     /// courses on fast snow 500-559) two of the three called-feasible courses missed at 8 m/s
-    /// had 5 % or less to spare on the margins' radius at a pair, the third 15 %
+    /// had about 5 % to spare on the margins' radius at a pair (4.7 and 5.4 %), the third 15 %
     /// (docs/model.md, Courses).
     pub margins_allowance: f64,
 }
