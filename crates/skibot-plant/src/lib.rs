@@ -677,18 +677,20 @@ impl Plant {
         let mut c = c;
         let kin = model.robot.body.kinematics(&q);
         let mut anchor = [kin.origin[dof::LEFT].x, kin.origin[dof::RIGHT].x];
-        // (the servos hold a torque through their integrators: without one, nothing to settle on)
-        let torque = if pose.holding && model.robot.motor.servo_ki > 0.0 {
-            model.settle(&mut c, &mut anchor)
+        // the servos hold a torque through their integrators (without one, nothing to settle on)
+        let ki = model.robot.motor.servo_ki;
+        let (torque, servo_integral) = if pose.holding && ki > 0.0 {
+            let t = model.settle(&mut c, &mut anchor);
+            (t, t.map(|t| t / ki))
         } else {
-            [0.0; 3]
+            ([0.0; 3], [0.0; 3])
         };
         let kin = model.robot.body.kinematics(&c.q);
         let mut state = PlantState {
             t: 0.0,
             c,
             anchor,
-            servo_integral: [0.0; 3],
+            servo_integral,
             distance: 0.0,
             fallen: None,
             truth: Truth::default(),
@@ -697,10 +699,6 @@ impl Plant {
             kin_q: c.q,
             prev_roll: 0.0,
         };
-        let ki = model.robot.motor.servo_ki;
-        if ki > 0.0 {
-            state.servo_integral = torque.map(|t| t / ki);
-        }
         if let Ok((_, truth)) = model.evaluate(&c, Some(&kin), &torque, &anchor, 0.0) {
             state.truth = truth;
         }
