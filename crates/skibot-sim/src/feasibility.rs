@@ -1,7 +1,8 @@
 //! Whether this robot can ski a course, and if not, why (the physical feasibility test).
 //!
-//! From the robot's own model (the design, as its navigation knows it), per pair of consecutive
-//! gates:
+//! From the robot's own model and controller (the design, as its navigation knows it), with the
+//! turns of the skis it has (`[mismatch]` applied: they carve wider than its model's by default),
+//! per pair of consecutive gates:
 //! 1. the speed it will have there: from the start speed, the slope's gain along the line less
 //!    snow friction over the line's length and air drag (no turning losses, so the speed is an
 //!    upper bound and the test errs on the safe side);
@@ -10,7 +11,7 @@
 //!    navigation narrows it), joined by two opposite arcs with an edge change between them, run
 //!    straight for half the time the path's curvature takes to change sides (the lower level's
 //!    slew rate and PD law carrying the inclination through the ski's curvature law, eq. 1);
-//! 3. the tightest turn the robot can hold at that speed: the carving radius at the deepest
+//! 3. the tightest turn the robot can hold at that speed: its skis' carving radius at the deepest
 //!    edging that navigation asks for and that the inclination margins reachable from upright
 //!    allow (the controller's own margins, eq. 16 with the torso at its static optimum), and the
 //!    radius at which the edges' grip, `contact.lateral_friction` times the normal force, carries
@@ -33,7 +34,7 @@
 
 use serde::{Deserialize, Serialize};
 use skibot_control::LowLevelController;
-use skibot_model::RobotModel;
+use skibot_model::{RobotModel, SkiModel};
 use skibot_world::{Gate, Terrain};
 
 use crate::Scenario;
@@ -120,8 +121,9 @@ pub struct PairFeasibility {
     pub speed_mps: f64,
     /// The radius the line between the two passing points needs, m.
     pub needed_radius_m: f64,
-    /// The tightest radius the test takes the robot to hold at that speed, m: where the
-    /// margins limit it, `feasibility.margins_allowance` times the margins' radius.
+    /// The tightest radius the test takes the robot to hold at that speed, with the skis it
+    /// has, m: where the margins limit it, `feasibility.margins_allowance` times the margins'
+    /// radius.
     pub robot_radius_m: f64,
     /// What limits the robot's radius.
     pub limit: TurnLimit,
@@ -266,6 +268,8 @@ struct Assessor<'a> {
     s: &'a Scenario,
     terrain: &'a Terrain,
     model: RobotModel,
+    /// The skis the robot has (`[mismatch]` applied): what its turns are.
+    ski_as_built: SkiModel,
     controller: LowLevelController,
     lc: f64,
     max_edge: f64,
@@ -280,10 +284,12 @@ impl<'a> Assessor<'a> {
         let k_drag = 0.5 * s.snow.air_density_kgm3 * s.snow.drag_area_m2 / model.body.total_mass;
         let lc = s.navigation.stance_height_m;
         let max_edge = crate::optimal::deepest_edging(s, &model);
+        let (_, ski, _) = s.mismatch.as_built(&s.robot, &s.ski, &s.motor);
         Self {
             s,
             terrain,
             model,
+            ski_as_built: SkiModel::new(&ski),
             controller,
             lc,
             max_edge,
@@ -327,8 +333,9 @@ impl<'a> Assessor<'a> {
         };
         let run = along(v_way, line * s.feasibility.path_allowance);
         let v_turn = v.max(v_end);
-        // the robot's tightest turn at that speed, each way; the worse of the two, since a
-        // slalom turns both ways
+        // the robot's tightest turn at that speed, each way, with the skis it has; the worse of
+        // the two, since a slalom turns both ways (and the radius its own model of its ski
+        // gives there, which navigation plans with)
         let mut best: Option<(f64, TurnLimit, f64)> = None;
         // the band of inclinations reachable from upright at that speed
         let m = controller.margins_at(v_turn, 0.0, lc, 0.0);
@@ -339,12 +346,15 @@ impl<'a> Assessor<'a> {
             } else {
                 (max_edge, TurnLimit::Edging)
             };
-            let kappa = model.ski.curvature_abs(edge);
-            let r_carve = if kappa > 1e-9 {
-                1.0 / kappa
-            } else {
-                f64::INFINITY
+            let radius = |kappa: f64| {
+                if kappa > 1e-9 {
+                    1.0 / kappa
+                } else {
+                    f64::INFINITY
+                }
             };
+            let r_carve = radius(self.ski_as_built.curvature_abs(edge));
+            let r_own = radius(model.ski.curvature_abs(edge));
             let r_grip = v_turn * v_turn / (s.contact.lateral_friction * g * slope.cos());
             let (r, limit) = if r_grip > r_carve {
                 (r_grip, TurnLimit::Grip)
@@ -352,10 +362,11 @@ impl<'a> Assessor<'a> {
                 (r_carve, limit)
             };
             if best.is_none_or(|b| r > b.0) {
-                best = Some((r, limit, edge));
+                best = Some((r, limit, r_own.max(r_grip)));
             }
         }
-        let (r_robot, limit, _) = best.unwrap_or((f64::INFINITY, TurnLimit::Margins, 0.0));
+        let (r_robot, limit, r_own) =
+            best.unwrap_or((f64::INFINITY, TurnLimit::Margins, f64::INFINITY));
 
         // the edge change between the arcs, from one edge to the other: the time the path's
         // curvature takes to change sides, the lower level's slew rate and PD law carrying the
@@ -385,7 +396,7 @@ impl<'a> Assessor<'a> {
                 0.0
             }
         };
-        let (reach_y, reach_nav) = (reach(r_fit), reach(r_robot));
+        let (reach_y, reach_nav) = (reach(r_fit), reach(r_own));
         // the radius the line needs (two arcs, no edge change): dx = 2 r sin(th), th = 2 atan(dy/dx)
         let th = 2.0 * (dy / dx.max(1e-6)).atan();
         let needed = if dy < 1e-9 {

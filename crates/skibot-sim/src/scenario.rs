@@ -463,6 +463,14 @@ impl Scenario {
             r.check("robot (as built, with [mismatch])", &mut c);
             k.check("ski (as built, with [mismatch])", &mut c);
             m.check("motor (as built, with [mismatch])", &mut c);
+            if !c.errors().is_empty() {
+                c.fail(
+                    "mismatch",
+                    "(its scales)",
+                    "make the robot as built (its model's values times these scales) invalid, \
+                     as said above: change the scale, or the model's value that it scales",
+                );
+            }
         }
         self.snow.check("snow", &mut c);
         self.contact.check("contact", &mut c);
@@ -711,6 +719,11 @@ mod tests {
                 "feasibility.margins_allowance",
             ),
             ("[control]\nalignment_s = -0.5\n", "control.alignment_s"),
+            // valid on its own, but the ski as built then crosses its skidding law
+            (
+                "[mismatch]\nsidecut_radius_scale = 1.1\n",
+                "`mismatch` = (its scales): make the robot as built",
+            ),
             ("seed = -3\n", "seed"),
         ];
         for (text, needle) in cases {

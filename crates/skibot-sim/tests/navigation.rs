@@ -565,3 +565,29 @@ fn the_feasibility_test_allows_for_passing_wide_at_speed() {
     let fast = f.pairs.last().expect("pairs");
     assert!(fast.speed_mps > 5.0 && fast.edge_change_m > 1.0, "{fast:?}");
 }
+
+#[test]
+fn the_feasibility_test_reckons_with_the_skis_the_robot_has() {
+    // four gates 12 m apart, +-1.5 m: the robot's own model of its ski turns the line at the
+    // least clearance navigation keeps, the skis it has (5 % wider by default) do not
+    let gates = "[course]\nfinish_x_m = 66.0\ngates = [{ x_m = 15.0, y_m = -1.5, color = \"blue\" }, { x_m = 27.0, y_m = 1.5, color = \"red\" }, { x_m = 39.0, y_m = -1.5, color = \"blue\" }, { x_m = 51.0, y_m = 1.5, color = \"red\" }]\n";
+    let assess = |mismatch: &str| {
+        let s = Scenario::from_toml(&format!("{gates}{mismatch}"), "skis").unwrap();
+        let terrain = s.validate(Path::new("."), "test").unwrap();
+        skibot_sim::feasibility::assess(&s, &terrain).expect("gates")
+    };
+    let exact = assess("[mismatch]\nsidecut_radius_scale = 1.0\n");
+    let wider = assess("");
+    println!("as modelled: {}; as built: {}", exact.reason, wider.reason);
+    assert!(exact.feasible, "{}", exact.reason);
+    assert!(!wider.feasible);
+    assert!(wider.reason.contains("carving radius"), "{}", wider.reason);
+    // the turns it reckons with are the skis' as built: 5 % wider at the deepest edging
+    let r = |f: &skibot_sim::feasibility::Feasibility| f.pairs[1].robot_radius_m;
+    assert!(
+        (r(&wider) / r(&exact) - 1.05).abs() < 0.01,
+        "{} {}",
+        r(&wider),
+        r(&exact)
+    );
+}
