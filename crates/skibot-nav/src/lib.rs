@@ -114,6 +114,11 @@ pub struct NavParams {
     /// the robot's lag left to the preview; on tuning seeds 1 and 0.5 finished fewer runs on
     /// 10 degrees, docs/model.md).
     pub line_edge_change: f64,
+    /// `planned`: where the next gate is not seen and one at the spacing so far would be in
+    /// sight, one is assumed just beyond perception's range, on the side it would be on (true);
+    /// false: none, the line leaving the gate straight on. (Generated courses space their gates
+    /// up to 21 m apart, perception sees 20 m.)
+    pub gate_beyond_sight: bool,
 }
 
 impl Default for NavParams {
@@ -144,6 +149,7 @@ impl Default for NavParams {
             plan_at_gate_speed: true,
             acceleration_filter_s: 2.0,
             line_edge_change: 0.0,
+            gate_beyond_sight: true,
         }
     }
 }
@@ -709,6 +715,8 @@ pub struct Navigator {
     /// How far perception sees gates, m: a gate after the current one that would be within it
     /// and is not seen is taken not to be there.
     sight_m: f64,
+    /// Where the finish line is, down the slope (x), m: no gate is assumed beyond it.
+    finish_x: f64,
     /// Where across the slope the robot started, m.
     start_y: f64,
     /// The robot's tightest turn against its speed.
@@ -758,11 +766,19 @@ impl Navigator {
             aim_clearance: None,
             line: Polyline::default(),
             sight_m,
+            finish_x: f64::INFINITY,
             start_y: start[1],
             limits,
             gps_last: None,
             acceleration: 0.0,
         }
+    }
+
+    /// The navigator told where the course's finish line is (x down the slope, m): no gate is
+    /// assumed after the last one seen beyond it.
+    pub fn with_finish(mut self, finish_x: f64) -> Self {
+        self.finish_x = finish_x;
+        self
     }
 
     /// The point beside gate `i` that the planned line passes through, `clearance` beyond the
@@ -797,12 +813,20 @@ impl Navigator {
                 // would see it from here, in which case there is none and the line leaves
                 // straight on
                 let phantom = [2.0 * b[0] - prev[0], prev[1]];
-                let seen_from_here =
-                    (phantom[0] - self.x).hypot(phantom[1] - self.y) < self.sight_m;
-                if seen_from_here {
-                    [2.0 * b[0] - prev[0], 2.0 * b[1] - prev[1]]
+                let dy = phantom[1] - self.y;
+                let seen_from_here = (phantom[0] - self.x).hypot(dy) < self.sight_m;
+                let phantom = if !seen_from_here {
+                    Some(phantom)
+                } else if self.p.gate_beyond_sight && self.sight_m > dy.abs() {
+                    // or, farther than the spacing so far, where perception would not see it yet
+                    let x = self.x + (self.sight_m * self.sight_m - dy * dy).sqrt();
+                    Some([x.max(phantom[0]), phantom[1]])
                 } else {
-                    phantom
+                    None
+                };
+                match phantom {
+                    Some(p) if p[0] < self.finish_x => p,
+                    _ => [2.0 * b[0] - prev[0], 2.0 * b[1] - prev[1]],
                 }
             }
         };
@@ -1511,7 +1535,8 @@ mod last_gate_tests {
     }
 
     #[test]
-    fn a_gate_after_the_last_is_assumed_only_where_perception_would_not_see_it() {
+    fn a_gate_after_the_last_is_assumed_where_perception_would_not_see_it_and_not_past_the_finish()
+    {
         // far from the gate, the one after it could be out of sight: assumed 12 m on, back on
         // the start's side, so the line passes the gate along the fall line
         let far = navigator([0.0, 0.0], 20.0);
@@ -1519,12 +1544,38 @@ mod last_gate_tests {
         assert!(b[1] > 1.5, "passed on the red fence's left: {b:?}");
         assert_eq!(nxt, [24.0, 0.0]);
         assert!(h.abs() < 1e-9, "{h}");
-        // near it, that gate would be in sight and is not there: the line leaves straight on
+        // near it, that gate would be in sight and is not there: one is assumed where
+        // perception would not see it yet, 20 m from the robot, on the same side
         let near = navigator([8.0, 1.0], 20.0);
-        let (b, nxt, h, _) = near.pass_at([0.0, 0.0], 0, None, 0.5, [1.0; 2], [0.0; 2]);
-        assert!((nxt[1] - 2.0 * b[1]).abs() < 1e-9, "{nxt:?}");
-        assert!((h - b[1].atan2(b[0])).abs() < 1e-9, "{h}");
-        // with a short sight, the same pose still assumes one
+        let (_, nxt, h, _) = near.pass_at([0.0, 0.0], 0, None, 0.5, [1.0; 2], [0.0; 2]);
+        assert!(
+            (nxt[0] - (8.0 + (400.0f64 - 1.0).sqrt())).abs() < 1e-9,
+            "{nxt:?}"
+        );
+        assert_eq!(nxt[1], 0.0);
+        assert!(h.abs() < 1e-9, "{h}");
+        // unless that is past the finish line, or the option is off: none, and the line
+        // leaves the gate straight on
+        let straight_on = |n: &Navigator| {
+            let (b, nxt, h, _) = n.pass_at([0.0, 0.0], 0, None, 0.5, [1.0; 2], [0.0; 2]);
+            (nxt[1] - 2.0 * b[1]).abs() < 1e-9 && (h - b[1].atan2(b[0])).abs() < 1e-9
+        };
+        assert!(straight_on(&navigator([8.0, 1.0], 20.0).with_finish(27.0)));
+        assert!(!straight_on(&navigator([8.0, 1.0], 20.0).with_finish(28.0)));
+        let mut off = navigator([8.0, 1.0], 20.0);
+        off.p.gate_beyond_sight = false;
+        assert!(straight_on(&off));
+        // and from far, no gate past the finish either
+        let (_, nxt, _, _) = navigator([0.0, 0.0], 20.0).with_finish(20.0).pass_at(
+            [0.0, 0.0],
+            0,
+            None,
+            0.5,
+            [1.0; 2],
+            [0.0; 2],
+        );
+        assert!(nxt[1] != 0.0, "{nxt:?}");
+        // with a short sight, the same pose assumes one at the spacing so far
         let short = navigator([8.0, 1.0], 5.0);
         assert_eq!(
             short

@@ -122,7 +122,8 @@ impl LocalUpper {
                 c.flip_sides,
                 s.perception.range_m,
                 crate::optimal::turn_limits_remembered(s),
-            ),
+            )
+            .with_finish(c.finish_x_m),
         }
     }
 }

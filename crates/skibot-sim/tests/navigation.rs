@@ -335,9 +335,12 @@ fn a_course_the_robot_cannot_get_down_in_time_is_not_feasible() {
     assert_eq!(summary.gates_passed, 4);
     // the allowance for the robot's way: a generated course on 5.8 degrees that the robot does
     // not finish in its 40 s is feasible along the lines' own length, not along the way it skis
+    // (navigation leaving a gate straight on where it sees no next one, as when the allowance
+    // was measured: with a gate assumed beyond sight, the default, the robot's line is shorter
+    // and it finishes)
     let toml = |allowance: f64| {
         format!(
-            "seed = 5006\n[terrain]\nslope_deg = 5.8\n[course.generator]\n[feasibility]\npath_allowance = {allowance}\n"
+            "seed = 5006\n[terrain]\nslope_deg = 5.8\n[course.generator]\n[feasibility]\npath_allowance = {allowance}\n[navigation]\ngate_beyond_sight = false\n"
         )
     };
     let (summary, _) = run(&Scenario::from_toml(&toml(1.03), "way").unwrap());
@@ -358,10 +361,12 @@ fn where_the_margins_limit_the_turn_the_robot_is_not_taken_to_hold_them_to_the_l
     // a generated course on fast snow (tuning seed 5169 of the random check): the last pairs at
     // 7-8.5 m/s, where the inclination margins limit the turns; the line needs 5 % more radius
     // than the margins allow at the last gate, and the robot, at its margins, lifts a ski there
-    // and misses the gate. With the margins' allowance the test calls it infeasible and says so.
+    // and misses the gate (with navigation leaving a gate straight on where it sees no next
+    // one, as when the allowance was measured; with a gate assumed beyond sight, the default,
+    // it now finishes). With the margins' allowance the test calls it infeasible and says so.
     let toml = |allowance: f64| {
         format!(
-            "seed = 5169\n[terrain]\nslope_deg = 6.93\nbumps_rms_m = 0.0129\n[snow]\nfriction = 0.061\n[course]\nstart_speed_mps = 1.11\n[course.generator]\n[contact]\nlateral_friction = 0.62\n[mismatch]\nmass_scale = 1.035\n[feasibility]\nmargins_allowance = {allowance}\n"
+            "seed = 5169\n[terrain]\nslope_deg = 6.93\nbumps_rms_m = 0.0129\n[snow]\nfriction = 0.061\n[course]\nstart_speed_mps = 1.11\n[course.generator]\n[contact]\nlateral_friction = 0.62\n[mismatch]\nmass_scale = 1.035\n[feasibility]\nmargins_allowance = {allowance}\n[navigation]\ngate_beyond_sight = false\n"
         )
     };
     let (bare, _) = run(&Scenario::from_toml(&toml(1.0), "margins").unwrap());
