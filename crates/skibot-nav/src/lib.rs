@@ -713,7 +713,7 @@ pub struct Navigator {
     /// `planned`: the line, sampled.
     line: Polyline,
     /// How far perception sees gates, m: a gate after the current one that would be within it
-    /// and is not seen is taken not to be there.
+    /// and is not seen is taken to be beyond it (`gate_beyond_sight`), or not there.
     sight_m: f64,
     /// Where the finish line is, down the slope (x), m: no gate is assumed beyond it.
     finish_x: f64,
@@ -774,8 +774,8 @@ impl Navigator {
         }
     }
 
-    /// The navigator told where the course's finish line is (x down the slope, m): no gate is
-    /// assumed after the last one seen beyond it.
+    /// The navigator told where the course's finish line is (x down the slope, m): no unseen
+    /// gate is assumed beyond it.
     pub fn with_finish(mut self, finish_x: f64) -> Self {
         self.finish_x = finish_x;
         self
@@ -791,7 +791,8 @@ impl Navigator {
 
     /// `planned`: the passing point of gate `ci` at `clearance`, the point after it (the next
     /// gate's at the same clearance, or, unseen, one assumed at the same spacing back on the
-    /// previous side), the heading the line passes it with, and how tight the line is: its
+    /// previous side, or just beyond sight where that would be seen, before the finish line;
+    /// else none, and the line leaves the gate straight on), the heading the line passes it with, and how tight the line is: its
     /// tightest curvature over what the robot holds there (`kmax[0]` on the way to the passing
     /// point, `kmax[1]` after it; within the robot's turns at 1 or less). The heading is the
     /// chord of its neighbours, or, where the arcs would then be tighter than the robot turns,
@@ -809,18 +810,18 @@ impl Navigator {
         let nxt = match next {
             Some(ni) => self.passing_point(ni, clearance),
             None => {
-                // unseen: one at the same spacing back on the previous side, unless perception
-                // would see it from here, in which case there is none and the line leaves
-                // straight on
+                // unseen: one at the same spacing back on the previous side, or, where
+                // perception would see that from here, just beyond its sight (or none); none
+                // past the finish, and then the line leaves straight on
                 let phantom = [2.0 * b[0] - prev[0], prev[1]];
                 let dy = phantom[1] - self.y;
                 let seen_from_here = (phantom[0] - self.x).hypot(dy) < self.sight_m;
                 let phantom = if !seen_from_here {
                     Some(phantom)
                 } else if self.p.gate_beyond_sight && self.sight_m > dy.abs() {
-                    // or, farther than the spacing so far, where perception would not see it yet
+                    // farther than the spacing so far, where perception would not see it yet
                     let x = self.x + (self.sight_m * self.sight_m - dy * dy).sqrt();
-                    Some([x.max(phantom[0]), phantom[1]])
+                    Some([x, phantom[1]])
                 } else {
                     None
                 };
@@ -1566,15 +1567,8 @@ mod last_gate_tests {
         off.p.gate_beyond_sight = false;
         assert!(straight_on(&off));
         // and from far, no gate past the finish either
-        let (_, nxt, _, _) = navigator([0.0, 0.0], 20.0).with_finish(20.0).pass_at(
-            [0.0, 0.0],
-            0,
-            None,
-            0.5,
-            [1.0; 2],
-            [0.0; 2],
-        );
-        assert!(nxt[1] != 0.0, "{nxt:?}");
+        assert!(straight_on(&navigator([0.0, 0.0], 20.0).with_finish(20.0)));
+        assert!(!straight_on(&navigator([0.0, 0.0], 20.0).with_finish(25.0)));
         // with a short sight, the same pose assumes one at the spacing so far
         let short = navigator([8.0, 1.0], 5.0);
         assert_eq!(

@@ -53,8 +53,8 @@ pub struct FeasibilityParams {
     pub path_allowance: f64,
     /// The robot's lag behind its line, as a fraction of the edge change's time (0.5): the
     /// next pair starts up to `0.5 (v^2 / r) lag^2` wide of the passing point (point 4). 0.75
-    /// calls fewer courses feasible and fewer of them wrongly, 1 calls the 12 m row infeasible
-    /// (docs/model.md, Courses).
+    /// calls fewer courses feasible and fewer of them wrongly, 1 called the 12 m row infeasible
+    /// when the test reckoned with the model's ski (docs/model.md, Courses).
     pub lag_fraction: f64,
     /// Where the inclination margins, not the ski, limit the robot's turn (at speed), the
     /// turns the test reckons with are this many times the margins' radius (1.1; 1: none).
@@ -346,15 +346,7 @@ impl<'a> Assessor<'a> {
             } else {
                 (max_edge, TurnLimit::Edging)
             };
-            let radius = |kappa: f64| {
-                if kappa > 1e-9 {
-                    1.0 / kappa
-                } else {
-                    f64::INFINITY
-                }
-            };
-            let r_carve = radius(self.ski_as_built.curvature_abs(edge));
-            let r_own = radius(model.ski.curvature_abs(edge));
+            let (r_carve, r_own) = (self.ski_as_built.radius(edge), model.ski.radius(edge));
             let r_grip = v_turn * v_turn / (s.contact.lateral_friction * g * slope.cos());
             let (r, limit) = if r_grip > r_carve {
                 (r_grip, TurnLimit::Grip)

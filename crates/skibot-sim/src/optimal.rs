@@ -47,8 +47,9 @@ pub(crate) fn deepest_edging(s: &Scenario, model: &RobotModel) -> f64 {
 /// `contact.lateral_friction` times the load; the lower level's inclination slew rate; and, every
 /// `EDGE_CHANGE_STEP_MPS`, the time the path's curvature takes to change sides ([`edge_change_at`]).
 /// Navigation plans with it and the quickest line is bounded by it (the feasibility test works
-/// out the same limits per pair of gates, with the grip on that pair's slope, and reckons where
-/// the margins limit the turn with `feasibility.margins_allowance` times their radius).
+/// out the same limits per pair of gates, with the grip on that pair's slope, but with the turns
+/// of the skis as built, `[mismatch]` applied, and reckons where the margins limit the turn with
+/// `feasibility.margins_allowance` times their radius).
 pub fn turn_limits(s: &Scenario, v_max: f64) -> TurnLimits {
     let model = RobotModel::new(&s.robot, &s.ski, &s.motor);
     let c = LowLevelController::new(&model, &s.control, 1.0 / s.rates.control_hz);

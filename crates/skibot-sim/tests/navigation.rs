@@ -595,4 +595,8 @@ fn the_feasibility_test_reckons_with_the_skis_the_robot_has() {
         r(&wider),
         r(&exact)
     );
+    // where it narrows the passing point it follows navigation, which plans with its own
+    // model: the model's turns fit the line 0.5 m off the fence, so navigation keeps it there,
+    // and the skis as built fall short of it (narrowed to 0.35 m, they would reach it)
+    assert!(wider.reason.contains("0.50 m off"), "{}", wider.reason);
 }
