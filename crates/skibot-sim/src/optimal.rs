@@ -78,8 +78,7 @@ pub fn turn_limits(s: &Scenario, v_max: f64) -> TurnLimits {
 /// edging, the grip and gravity, not on the seed, so the runs of a sweep build it once. The key is those
 /// sections of the scenario (as JSON), so any change to them builds it anew.
 pub fn turn_limits_remembered(s: &Scenario) -> TurnLimits {
-    type Memo = std::collections::HashMap<String, TurnLimits>;
-    static MEMO: std::sync::OnceLock<std::sync::Mutex<Memo>> = std::sync::OnceLock::new();
+    static MEMO: Memo<TurnLimits> = std::sync::OnceLock::new();
     let key = serde_json::to_string(&(
         &s.robot,
         &s.ski,
@@ -96,25 +95,27 @@ pub fn turn_limits_remembered(s: &Scenario) -> TurnLimits {
     }
 }
 
+/// A process's memo of values by key, each computed once: [`remembered`].
+type Memo<T> = std::sync::OnceLock<
+    std::sync::Mutex<std::collections::HashMap<String, std::sync::Arc<std::sync::OnceLock<T>>>>,
+>;
+
 /// A process's memo of values by key: what `memo` holds for `key`, or `compute`'s, kept (at most
-/// [`REMEMBERED`] values, then it starts afresh); a poisoned lock computes it anew.
-fn remembered<T: Clone>(
-    memo: &'static std::sync::OnceLock<std::sync::Mutex<std::collections::HashMap<String, T>>>,
-    key: String,
-    compute: impl FnOnce() -> T,
-) -> T {
+/// [`REMEMBERED`] values, then it starts afresh). Computed once: a thread asking for a key that
+/// another is computing waits for that value rather than computing it again (the runs of a
+/// sweep start together); a poisoned lock computes it anew.
+fn remembered<T: Clone>(memo: &'static Memo<T>, key: String, compute: impl FnOnce() -> T) -> T {
     let memo = memo.get_or_init(Default::default);
-    if let Some(found) = memo.lock().ok().and_then(|m| m.get(&key).cloned()) {
-        return found;
-    }
-    let value = compute();
-    if let Ok(mut m) = memo.lock() {
-        if m.len() >= REMEMBERED {
-            m.clear();
+    let cell = match memo.lock() {
+        Ok(mut m) => {
+            if m.len() >= REMEMBERED && !m.contains_key(&key) {
+                m.clear();
+            }
+            m.entry(key).or_default().clone()
         }
-        m.insert(key, value.clone());
-    }
-    value
+        Err(_) => return compute(),
+    };
+    cell.get_or_init(compute).clone()
 }
 
 /// How long the path's curvature takes to change from the tightest turn one way to the other's
@@ -353,8 +354,7 @@ pub fn optimal_line_remembered(
     s: &Scenario,
     terrain: &Terrain,
 ) -> Result<OptimalLine, OptimalError> {
-    type Memo = std::collections::HashMap<String, Result<OptimalLine, OptimalError>>;
-    static MEMO: std::sync::OnceLock<std::sync::Mutex<Memo>> = std::sync::OnceLock::new();
+    static MEMO: Memo<Result<OptimalLine, OptimalError>> = std::sync::OnceLock::new();
     let key = terrain.plane_tan_slope().and_then(|tan| {
         let mut unseeded = s.clone();
         unseeded.seed = 0;
@@ -656,6 +656,29 @@ impl OptimalParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_remembered_value_is_computed_once_when_asked_for_at_once() {
+        // two threads ask for one key together (as a sweep's first runs do): one computes it,
+        // the other waits for it; another key is computed on its own
+        static MEMO: Memo<u32> = std::sync::OnceLock::new();
+        let calls = std::sync::atomic::AtomicUsize::new(0);
+        let slow = |v: u32| {
+            calls.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            v
+        };
+        let got: Vec<u32> = std::thread::scope(|sc| {
+            let a = sc.spawn(|| remembered(&MEMO, "k".into(), || slow(7)));
+            let b = sc.spawn(|| remembered(&MEMO, "k".into(), || slow(7)));
+            [a, b].into_iter().map(|h| h.join().unwrap_or(0)).collect()
+        });
+        assert_eq!(got, [7, 7]);
+        assert_eq!(calls.load(std::sync::atomic::Ordering::SeqCst), 1);
+        assert_eq!(remembered(&MEMO, "k".into(), || slow(8)), 7);
+        assert_eq!(remembered(&MEMO, "other".into(), || slow(9)), 9);
+        assert_eq!(calls.load(std::sync::atomic::Ordering::SeqCst), 2);
+    }
 
     /// The search's pruning changes no line: the same line to the bit with it and without, on
     /// the paper's course, near the slope where the pull barely exceeds the friction, on a
