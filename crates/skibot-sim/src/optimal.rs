@@ -210,15 +210,19 @@ impl Skier<'_> {
         let steps = ((len / ARC_STEP_M).ceil() as usize).max(1);
         let ds = len / steps as f64;
         let (mut pos, mut head, mut v2, mut t) = (at.p, at.h, at.v * at.v, at.t);
+        // the heading's cosine and sine, turned by half a step at a time (to the step's middle,
+        // then to its end) rather than evaluated anew
+        let (mut c, mut s) = (head.cos(), head.sin());
+        let (hc, hs) = ((0.5 * k * ds).cos(), (0.5 * k * ds).sin());
+        let turn = |(c, s): (f64, f64)| (c * hc - s * hs, s * hc + c * hs);
         for _ in 0..steps {
             let v_now = v2.sqrt();
             // within the robot's turns, and always down the slope: a line that turns back
             // across a gate's line does not pass it once
-            if k.abs() > self.limits.at(v_now) + 1e-9 || head.cos() < 0.05 {
+            if k.abs() > self.limits.at(v_now) + 1e-9 || c < 0.05 {
                 return None;
             }
             let grad = self.terrain.base_gradient(pos[0], pos[1]);
-            let (c, s) = (head.cos(), head.sin());
             let rise = grad[0] * c + grad[1] * s;
             let norm = (1.0 + rise * rise).sqrt();
             let g_t = -self.g * rise / norm;
@@ -233,8 +237,9 @@ impl Skier<'_> {
                 return None;
             }
             v2 = v2_next;
-            let mid = head + 0.5 * k * ds;
-            pos = [pos[0] + ds * mid.cos(), pos[1] + ds * mid.sin()];
+            let (mc, ms) = turn((c, s));
+            pos = [pos[0] + ds * mc, pos[1] + ds * ms];
+            (c, s) = turn((mc, ms));
             head += k * ds;
             sample(LinePoint {
                 t,
