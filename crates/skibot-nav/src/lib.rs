@@ -434,10 +434,9 @@ pub struct NavDetail {
     pub heading_rate: f64,
 }
 
-/// The first arc's curvature and the junction of the equal-tangent-length biarc.
-fn biarc_first(p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) -> (f64, [f64; 2]) {
-    let t0 = [h0.cos(), h0.sin()];
-    let t1 = [h1.cos(), h1.sin()];
+/// The first arc's curvature and the junction of the equal-tangent-length biarc from `p0` with
+/// unit tangent `t0` to `p1` with unit tangent `t1`.
+fn biarc_first(p0: [f64; 2], t0: [f64; 2], p1: [f64; 2], t1: [f64; 2]) -> (f64, [f64; 2]) {
     let v = [p1[0] - p0[0], p1[1] - p0[1]];
     let vv = v[0] * v[0] + v[1] * v[1];
     let straight = (0.0, [0.5 * (p0[0] + p1[0]), 0.5 * (p0[1] + p1[1])]);
@@ -491,7 +490,13 @@ pub struct Biarc {
 impl Biarc {
     /// The biarc from `p0` heading `h0` to `p1` heading `h1`.
     pub fn new(p0: [f64; 2], h0: f64, p1: [f64; 2], h1: f64) -> Self {
-        let (k1, m) = biarc_first(p0, h0, p1, h1);
+        Self::with_tangents(p0, h0, [h0.cos(), h0.sin()], p1, [h1.cos(), h1.sin()])
+    }
+
+    /// [`Biarc::new`] with the end headings' unit tangents `t0` and `t1` given (computed once
+    /// where several biarcs share them).
+    fn with_tangents(p0: [f64; 2], h0: f64, t0: [f64; 2], p1: [f64; 2], t1: [f64; 2]) -> Self {
+        let (k1, m) = biarc_first(p0, t0, p1, t1);
         let arc_len = |a: [f64; 2], b: [f64; 2], k: f64| {
             let c = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
             if k.abs() < 1e-9 {
@@ -538,7 +543,8 @@ pub fn biarc_with_edge_change(
     h1: f64,
     straight: impl Fn(&Biarc) -> Option<f64>,
 ) -> Option<(Biarc, f64)> {
-    let mut b = Biarc::new(p0, h0, p1, h1);
+    let (t0, t1) = ([h0.cos(), h0.sin()], [h1.cos(), h1.sin()]);
+    let mut b = Biarc::with_tangents(p0, h0, t0, p1, t1);
     let mut len = 0.0;
     let mut aimed: Option<(f64, f64)> = None;
     for _ in 0..SHIFT_PASSES {
@@ -561,7 +567,7 @@ pub fn biarc_with_edge_change(
         }
         aimed = Some((len, b.junction_heading));
         let u = [b.junction_heading.cos(), b.junction_heading.sin()];
-        b = Biarc::new(p0, h0, [p1[0] - len * u[0], p1[1] - len * u[1]], h1);
+        b = Biarc::with_tangents(p0, h0, t0, [p1[0] - len * u[0], p1[1] - len * u[1]], t1);
     }
     if b.k1 * b.k2 >= 0.0 {
         len = 0.0;
