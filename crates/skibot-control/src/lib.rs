@@ -1102,6 +1102,20 @@ mod tests {
         LowLevelController::new(&m, &p, 1e-3)
     }
 
+    /// A sensor frame of the robot standing with both knees at `q`: ski forces `force`, a
+    /// fresh GPS speed `v`, the rest at rest.
+    fn standing(t: f64, q: f64, force: [f64; 2], v: f64) -> SensorFrame {
+        SensorFrame {
+            t,
+            encoders: [q, q, 0.0],
+            force,
+            gps_speed: v,
+            gps_time: 0.0,
+            gps_fresh: true,
+            ..Default::default()
+        }
+    }
+
     #[test]
     fn an_edge_change_takes_the_slew_rates_time_and_the_pd_laws_lag() {
         let p = ControlParams::default();
@@ -1237,14 +1251,8 @@ mod tests {
             let mut psi = 0.0;
             for k in 0..60 {
                 let s = SensorFrame {
-                    t: k as f64 * 1e-3,
-                    encoders: [q, q, 0.0],
-                    force: [0.5 * w, 0.5 * w],
                     inclination: if k == 0 { 0.1 } else { 0.0 },
-                    gps_speed: 2.0,
-                    gps_time: 0.0,
-                    gps_fresh: true,
-                    ..Default::default()
+                    ..standing(k as f64 * 1e-3, q, [0.5 * w, 0.5 * w], 2.0)
                 };
                 let cmd = LowerCommand {
                     stance_height: 0.3,
@@ -1278,15 +1286,7 @@ mod tests {
             for k in 0..2000 {
                 let t = k as f64 * 1e-3;
                 let d = swing * (std::f64::consts::TAU * 20.0 * t).sin();
-                let s = SensorFrame {
-                    t,
-                    encoders: [q, q, 0.0],
-                    force: [0.5 * w * (1.0 + d), 0.5 * w * (1.0 - d)],
-                    gps_speed: 4.0,
-                    gps_time: 0.0,
-                    gps_fresh: true,
-                    ..Default::default()
-                };
+                let s = standing(t, q, [0.5 * w * (1.0 + d), 0.5 * w * (1.0 - d)], 4.0);
                 let cmd = LowerCommand {
                     curvature: 0.1,
                     stance_height: 0.3,
