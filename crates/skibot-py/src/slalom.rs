@@ -202,7 +202,7 @@ impl Episode {
 
     /// One step: the action answers the current upper step; the run goes to the next.
     fn step(&mut self, action: [f64; 2], view: View) -> Step {
-        let a = action.map(|v| if v.is_nan() { 0.0 } else { v.clamp(-1.0, 1.0) });
+        let a = action.map(|v| v.clamp(-1.0, 1.0));
         let Some(sim) = self.sim.as_mut() else {
             return Step::default();
         };
@@ -366,6 +366,17 @@ impl SlalomBatch {
             )));
         }
         let acts: Vec<[f64; 2]> = (0..n).map(|k| [a[[k, 0]], a[[k, 1]]]).collect();
+        // a policy that puts out NaN or infinity has gone wrong: say so, rather than steer
+        if let Some((k, act)) = acts
+            .iter()
+            .enumerate()
+            .find(|(_, act)| act.iter().any(|v| !v.is_finite()))
+        {
+            return Err(PyValueError::new_err(format!(
+                "actions[{k}] = [{}, {}]: must be finite (curvature and stance, each in [-1, 1])",
+                act[0], act[1]
+            )));
+        }
         // seeds for the runs that reset now, in order
         let mut seeds = vec![0u64; n];
         for (k, e) in self.episodes.iter().enumerate() {

@@ -162,6 +162,45 @@ def test_the_slalom_environment_passes_gymnasiums_checker():
     assert np.array_equal(o1, o2)
 
 
+def test_an_ended_slalom_needs_a_reset_and_a_non_finite_action_is_refused():
+    import gymnasium as gym
+
+    env = gym.make("skibot/Slalom-v0").unwrapped
+    try:
+        env.step(np.zeros(2, dtype=np.float32))
+        raise AssertionError("stepped before reset")
+    except gym.error.ResetNeeded:
+        pass
+    env.reset(seed=5)
+    for bad in ([np.nan, 0.0], [0.0, np.inf]):
+        try:
+            env.step(np.array(bad, dtype=np.float32))
+            raise AssertionError(f"took {bad}")
+        except ValueError as e:
+            assert "actions[0]" in str(e), e
+    # straight on: the robot leaves the first gate behind and the episode ends
+    done, steps = False, 0
+    while not done:
+        _, _, term, trunc, _ = env.step(np.zeros(2, dtype=np.float32))
+        done, steps = term or trunc, steps + 1
+    assert term and steps < 1800, steps
+    try:
+        env.step(np.zeros(2, dtype=np.float32))
+        raise AssertionError("stepped past the end: the batch would have begun a new episode")
+    except gym.error.ResetNeeded:
+        pass
+    obs, _ = env.reset(seed=5)
+    assert obs.shape == (14,)
+    venv = gym.make_vec("skibot/Slalom-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    venv.reset(seed=1)
+    try:
+        venv.step(np.array([[0.0, 0.0], [np.nan, 0.0]]))
+        raise AssertionError("the vectorised env took NaN")
+    except ValueError as e:
+        assert "actions[1]" in str(e), e
+    venv.close()
+
+
 def test_the_vectorised_slalom_steps_runs_as_the_single_environment_does():
     import gymnasium as gym
 

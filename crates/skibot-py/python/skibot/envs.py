@@ -18,14 +18,16 @@ report and perception, never the plant's truth):
 | 12 | the side the tracked gate is passed on: +1 at larger `y` than its fence (red, or blue with `course.flip_sides`), -1 at smaller, 0 when it is lost |
 | 13 | the heading from the fall line the upper level dead-reckons (the reported path curvature times the GPS speed, from the start's heading), rad |
 
-Action in [-1, 1]^2: curvature `a0 * max_curvature` (0.15 1/m), stance height `0.30 + 0.04 a1` m.
+Action in [-1, 1]^2: curvature `a0 * max_curvature` (0.15 1/m), stance height `0.30 + 0.04 a1` m
+(clipped to [-1, 1]; NaN or infinity is a `ValueError` that names the action).
 Reward: metres closed toward the next gate's passing point (`navigation.line_clearance_m`
 beyond its fence's end on its side; after the last gate, metres toward the finish line), +10 for
 each gate passed, -2 per step for each 0.1
 of the true centre of pressure beyond 0.5 `b_sr` (the paper's half of the support), -50 for a
 fall or for stopping once under way (below 0.2 m/s for 1 s after having gone faster: turned
 across the slope, the robot cannot start again). Terminated on a fall, stopping, leaving the slope, a gate left behind unpassed, or the finish;
-truncated at the scenario's duration. The reward reads the plant's truth (a training signal);
+truncated at the scenario's duration; stepping an episode that has ended, without `reset`,
+raises `gymnasium.error.ResetNeeded`. The reward reads the plant's truth (a training signal);
 the observation does not. Observation, action and reward are defined once, in Rust
 (`crates/skibot-py/src/slalom.rs`), for the single environment (a batch of one) and the
 vectorised one (`gym.make_vec("skibot/Slalom-v0", num_envs=N,
@@ -67,6 +69,7 @@ class SlalomEnv(gym.Env):
             # the renderer on, without keeping frames (the camera is rendered on demand)
             overrides.setdefault("render.keep_every", 1_000_000)
         self.batch = SlalomBatch(1, scenario, preset, _overrides(overrides))
+        self._ended = True
         self.render_mode = render_mode
         self.observation_space = _obs_space((OBS,))
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
@@ -75,11 +78,17 @@ class SlalomEnv(gym.Env):
         super().reset(seed=seed)
         if seed is None:
             seed = int(self.np_random.integers(0, 2**31 - 1))
-        return self.batch.reset([seed])[0], {}
+        obs = self.batch.reset([seed])[0]
+        self._ended = False
+        return obs, {}
 
     def step(self, action):
+        if self._ended:
+            # the batch would start the next episode by itself (as the vectorised one does)
+            raise gym.error.ResetNeeded("the episode has ended (or not begun): call reset()")
         a = np.asarray(action, dtype=np.float64).reshape(1, 2)
         obs, rew, term, trunc, passed = self.batch.step(a)
+        self._ended = bool(term[0] or trunc[0])
         outcome = self.batch.outcomes()[0]
         info = {"gates_passed": int(passed[0]), "outcome": outcome}
         return obs[0], float(rew[0]), bool(term[0]), bool(trunc[0]), info
@@ -140,6 +149,7 @@ class BalanceEnv(gym.Env):
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, shape=(9,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         self._weight = 19.0 * 9.81
+        self._ended = True
 
     def _obs(self, f):
         s, c = f["sensor"], f["command"]
@@ -153,9 +163,12 @@ class BalanceEnv(gym.Env):
             seed = int(self.np_random.integers(0, 2**31 - 1))
         self.sim.reset(seed=seed)
         f = self.sim.step_lower([0.0, 0.0, 0.0], 1)
+        self._ended = False
         return self._obs(f), {"t": self.sim.t}
 
     def step(self, action):
+        if self._ended:
+            raise gym.error.ResetNeeded("the episode has ended (or not begun): call reset()")
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * self.sim.max_motor_speed
         f = self.sim.step_lower([float(x) for x in a], self.ticks)
         tr = self.sim.truth()
@@ -167,6 +180,7 @@ class BalanceEnv(gym.Env):
         terminated = outcome is not None and outcome != "timeout"
         truncated = outcome == "timeout"
         obs = self._obs(f) if f is not None else np.zeros(9, dtype=np.float32)
+        self._ended = terminated or truncated
         return obs, float(reward), bool(terminated), bool(truncated), {"t": self.sim.t, "outcome": outcome}
 
 
