@@ -139,6 +139,12 @@ pub struct ControlParams {
     pub torso_zmp_fraction: f64,
     /// Gain multiplier of the torso PD law while it stabilises the robot (2).
     pub stabilizing_gain: f64,
+    /// The torso's stabilising action grows over this span of the static ZMP beyond the
+    /// margins, in `b_sr` (0.3): from the edge (`Phi` = 0.75) to that much further out, its
+    /// target's range widens from `torso_static_range_deg` to the torso's whole reach and its
+    /// gain from 1 to `stabilizing_gain`. 0: all at once at the edge, where a robot held at its
+    /// margins at speed, crossing it by a hair, threw its torso and lifted a ski.
+    pub stabilizing_blend: f64,
     /// When the torso stabilises, it brings the ZMP back to this fraction of `b_sr` (0.5: the
     /// edge of the region where `Phi >= 0.75`).
     pub torso_recover_fraction: f64,
@@ -211,6 +217,7 @@ impl Default for ControlParams {
             kd_torso: 20.0,
             torso_zmp_fraction: 0.4,
             stabilizing_gain: 2.0,
+            stabilizing_blend: 0.3,
             torso_recover_fraction: 0.5,
             torso_stabilizing_accel: 15.0,
             torso_accel_limit: 60.0,
@@ -312,6 +319,7 @@ impl ControlParams {
             1.0,
         );
         c.within(&f("stabilizing_gain"), self.stabilizing_gain, 0.0, 10.0);
+        c.within(&f("stabilizing_blend"), self.stabilizing_blend, 0.0, 1.0);
         c.within(&f("torso_zmp_fraction"), self.torso_zmp_fraction, 0.05, 1.0);
         c.positive(&f("force_filter_hz"), self.force_filter_hz, FILTER_HZ_MAX);
         c.within(&f("level_gain"), self.level_gain, 0.0, 1.0);
@@ -550,6 +558,22 @@ impl LowLevelController {
         // with the measured ZMP in the loop: the slow part of the force sensors' correction
         (dev + self.margin_bias)
             / zmp::stable_region_half_width(self.model.legs.ski_distance, theta)
+    }
+
+    /// How far into the torso's stabilisation a pose of static stability index `static_phi` is:
+    /// 0 within the margins (`Phi >= stability_threshold`), rising linearly with the static
+    /// ZMP beyond them to 1 at `stabilizing_blend` `b_sr` further out (at once with 0).
+    fn stabilizing_share(&self, static_phi: f64) -> f64 {
+        let p = &self.p;
+        if static_phi >= p.stability_threshold {
+            return 0.0;
+        }
+        if p.stabilizing_blend <= 0.0 {
+            return 1.0;
+        }
+        let edge = (1.0 - p.stability_threshold).max(0.0).sqrt();
+        let ratio = (1.0 - static_phi).max(0.0).sqrt();
+        ((ratio - edge) / p.stabilizing_blend).clamp(0.0, 1.0)
     }
 
     /// [`LowLevelController::inclination_margins`] at speed `speed` on a ground inclination `psi`
@@ -915,16 +939,16 @@ impl LowLevelController {
         }
         let active = p.stability && !p.torso_locked;
         let statically_unstable = active && static_phi < p.stability_threshold;
+        // how far beyond the margins the pose is, over the span the stabilisation grows in
+        let beyond = self.stabilizing_share(static_phi);
         if statically_unstable {
             // the pose itself is beyond the margins: the torso goes, with a higher gain, to the
-            // angle that balances the robot statically over its whole range
-            torso_target = self.torso_policy(theta, lc, field, reach);
+            // angle that balances the robot statically over a wider range, up to its whole
+            // reach, the further out the more
+            let r0 = self.torso_static_range();
+            torso_target = self.torso_policy(theta, lc, field, r0 + beyond * (reach - r0));
         }
-        let gain = if statically_unstable {
-            p.stabilizing_gain
-        } else {
-            1.0
-        };
+        let gain = 1.0 + beyond * (p.stabilizing_gain - 1.0);
         let mut q3dd_pd = gain * (p.kp_torso * (torso_target - q3) - p.kd_torso * self.q3_rate);
         if active && !statically_unstable && q3dd_pd * self.q3_rate >= 0.0 {
             // moving to the static optimum is not urgent: while the torso speeds up (never
@@ -1188,6 +1212,28 @@ mod tests {
             let th = m[0] + (m[1] - m[0]) * k as f64 / 20.0;
             assert!(c.static_ratio(th, lc).abs() <= c.p.margin_zmp_fraction + 1e-9);
         }
+    }
+
+    #[test]
+    fn the_torso_stabilisation_grows_with_the_static_zmp_beyond_the_margins() {
+        let c = controller(ControlParams::default());
+        let phi = |ratio: f64| 1.0 - ratio * ratio;
+        // within the margins (0.5 b_sr): none; just beyond them: hardly any, not all of it
+        assert_eq!(c.stabilizing_share(phi(0.3)), 0.0);
+        assert_eq!(c.stabilizing_share(phi(0.5)), 0.0);
+        let hair = c.stabilizing_share(phi(0.501));
+        assert!(hair > 0.0 && hair < 0.01, "{hair}");
+        // linear over the span (0.3 b_sr), then all of it
+        assert!((c.stabilizing_share(phi(0.65)) - 0.5).abs() < 1e-9);
+        assert_eq!(c.stabilizing_share(phi(0.8)), 1.0);
+        assert_eq!(c.stabilizing_share(phi(1.7)), 1.0);
+        // a span of 0: all at once at the edge, as before the span was there
+        let at_once = controller(ControlParams {
+            stabilizing_blend: 0.0,
+            ..Default::default()
+        });
+        assert_eq!(at_once.stabilizing_share(phi(0.501)), 1.0);
+        assert_eq!(at_once.stabilizing_share(phi(0.5)), 0.0);
     }
 
     #[test]

@@ -362,11 +362,13 @@ fn where_the_margins_limit_the_turn_the_robot_is_not_taken_to_hold_them_to_the_l
     // 7-8.5 m/s, where the inclination margins limit the turns; the line needs 5 % more radius
     // than the margins allow at the last gate, and the robot, at its margins, lifts a ski there
     // and misses the gate (with navigation leaving a gate straight on where it sees no next
-    // one, as when the allowance was measured; with a gate assumed beyond sight, the default,
-    // it now finishes). With the margins' allowance the test calls it infeasible and says so.
+    // one and the torso's stabilisation taken all at once at the margins' edge, as when the
+    // allowance was measured; with a gate assumed beyond sight or the stabilisation grown
+    // over `control.stabilizing_blend`, the defaults, it now finishes). With the margins'
+    // allowance the test calls it infeasible and says so.
     let toml = |allowance: f64| {
         format!(
-            "seed = 5169\n[terrain]\nslope_deg = 6.93\nbumps_rms_m = 0.0129\n[snow]\nfriction = 0.061\n[course]\nstart_speed_mps = 1.11\n[course.generator]\n[contact]\nlateral_friction = 0.62\n[mismatch]\nmass_scale = 1.035\n[feasibility]\nmargins_allowance = {allowance}\n[navigation]\ngate_beyond_sight = false\n"
+            "seed = 5169\n[terrain]\nslope_deg = 6.93\nbumps_rms_m = 0.0129\n[snow]\nfriction = 0.061\n[course]\nstart_speed_mps = 1.11\n[course.generator]\n[contact]\nlateral_friction = 0.62\n[mismatch]\nmass_scale = 1.035\n[feasibility]\nmargins_allowance = {allowance}\n[navigation]\ngate_beyond_sight = false\n[control]\nstabilizing_blend = 0.0\n"
         )
     };
     let (bare, _) = run(&Scenario::from_toml(&toml(1.0), "margins").unwrap());
