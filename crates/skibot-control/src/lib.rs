@@ -868,6 +868,15 @@ impl LowLevelController {
         } else {
             bound(theta_lim, self.theta_ref - slew, self.theta_ref + slew)
         };
+        // but never outside the margins: where they close past the reference (at speed the
+        // band it is in can split, the carving lean it was moving to no longer feasible), it
+        // goes back to their edge at once, not at the slew rate, which left the robot steering
+        // beyond them for a tenth of a second and lifted a ski
+        let theta_lim = if p.stability {
+            bound(theta_lim, self.margin[0], self.margin[1])
+        } else {
+            theta_lim
+        };
         self.theta_ref = theta_lim;
         // 3. decision control: the PD acceleration, saturated so that the dynamic ZMP (with the
         // torso not accelerating) stays within accel_zmp_fraction * b_sr
