@@ -1291,6 +1291,36 @@ mod tests {
     }
 
     #[test]
+    fn margins_that_close_past_the_reference_take_it_back_at_once() {
+        // standing on level snow, asked for a deep turn; the reference has been slewing toward
+        // it and stands at -0.12 rad when the margins close to +-0.05 (as the band it was in
+        // splits at speed): the next tick steers at their edge, not one tick's slew nearer
+        let mut c = controller(ControlParams::default());
+        let q = c.model.legs.knee_angle(0.3);
+        let w = c.model.body.total_mass * 9.81;
+        let cmd = LowerCommand {
+            curvature: 0.11,
+            stance_height: 0.3,
+            ..Default::default()
+        };
+        c.step(&standing(0.0, q, [0.5 * w, 0.5 * w], 2.0), &cmd);
+        c.theta_ref = -0.12;
+        c.margin = [-0.05, 0.05];
+        let (_, state, _) = c.step(&standing(1e-3, q, [0.5 * w, 0.5 * w], 2.0), &cmd);
+        assert!(state.theta_commanded < -0.08, "{}", state.theta_commanded);
+        assert_eq!(state.theta_limited, -0.05);
+        // inside the margins the reference still moves at the slew rate
+        c.margin = [-0.3, 0.3];
+        let (_, state, _) = c.step(&standing(2e-3, q, [0.5 * w, 0.5 * w], 2.0), &cmd);
+        let slew = c.p.inclination_slew_rate * 1e-3;
+        assert!(
+            (state.theta_limited - (-0.05 - slew)).abs() < 1e-12,
+            "{}",
+            state.theta_limited
+        );
+    }
+
+    #[test]
     fn a_first_reading_off_the_truth_does_not_set_the_ground_inclination() {
         // standing upright on level snow at 2 m/s: the inclination unit's first reading is
         // 0.1 rad off (the robot settling onto the snow), the rest read the level snow. With
