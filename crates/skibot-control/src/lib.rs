@@ -137,10 +137,12 @@ pub struct ControlParams {
     /// While the robot is statically stable, the torso's motion toward its static optimum keeps
     /// the dynamic ZMP within this fraction of `b_sr` (0.4).
     pub torso_zmp_fraction: f64,
-    /// Gain multiplier of the torso PD law while it stabilises the robot (2).
+    /// Gain multiplier of the torso PD law while it stabilises the robot (2), reached at the
+    /// end of `stabilizing_blend`.
     pub stabilizing_gain: f64,
-    /// The torso's stabilising action grows over this span of the static ZMP beyond the
-    /// margins, in `b_sr` (0.3): from the edge (`Phi` = 0.75) to that much further out, its
+    /// The torso's stabilising action grows over this span of the static ZMP beyond the edge
+    /// of static stability, in `b_sr` (0.3): from `Phi` = `stability_threshold` (0.75, the
+    /// static ZMP at 0.5 `b_sr`) to that much further out, its
     /// target's range widens from `torso_static_range_deg` to the torso's whole reach and its
     /// gain from 1 to `stabilizing_gain`. 0: all at once at the edge, where a robot held at its
     /// margins at speed, crossing it by a hair, threw its torso and lifted a ski.
@@ -561,8 +563,9 @@ impl LowLevelController {
     }
 
     /// How far into the torso's stabilisation a pose of static stability index `static_phi` is:
-    /// 0 within the margins (`Phi >= stability_threshold`), rising linearly with the static
-    /// ZMP beyond them to 1 at `stabilizing_blend` `b_sr` further out (at once with 0).
+    /// 0 while statically stable (`Phi >= stability_threshold`), rising linearly with the
+    /// static ZMP beyond that edge to 1 at `stabilizing_blend` `b_sr` further out (at once
+    /// with 0).
     fn stabilizing_share(&self, static_phi: f64) -> f64 {
         let p = &self.p;
         if static_phi >= p.stability_threshold {
@@ -868,15 +871,6 @@ impl LowLevelController {
         } else {
             bound(theta_lim, self.theta_ref - slew, self.theta_ref + slew)
         };
-        // but never outside the margins: where they close past the reference (at speed the
-        // band it is in can split, the carving lean it was moving to no longer feasible), it
-        // goes back to their edge at once, not at the slew rate, which left the robot steering
-        // beyond them for a tenth of a second and lifted a ski
-        let theta_lim = if p.stability {
-            bound(theta_lim, self.margin[0], self.margin[1])
-        } else {
-            theta_lim
-        };
         self.theta_ref = theta_lim;
         // 3. decision control: the PD acceleration, saturated so that the dynamic ZMP (with the
         // torso not accelerating) stays within accel_zmp_fraction * b_sr
@@ -948,8 +942,12 @@ impl LowLevelController {
         }
         let active = p.stability && !p.torso_locked;
         let statically_unstable = active && static_phi < p.stability_threshold;
-        // how far beyond the margins the pose is, over the span the stabilisation grows in
-        let beyond = self.stabilizing_share(static_phi);
+        // how far beyond static stability the pose is, over the span the stabilisation grows in
+        let beyond = if statically_unstable {
+            self.stabilizing_share(static_phi)
+        } else {
+            0.0
+        };
         if statically_unstable {
             // the pose itself is beyond the margins: the torso goes, with a higher gain, to the
             // angle that balances the robot statically over a wider range, up to its whole
@@ -1288,36 +1286,6 @@ mod tests {
         );
         // at speed the carving band does not reach upright: the turn must be entered
         assert!(fast[1][0] > 0.05, "{fast:?}");
-    }
-
-    #[test]
-    fn margins_that_close_past_the_reference_take_it_back_at_once() {
-        // standing on level snow, asked for a deep turn; the reference has been slewing toward
-        // it and stands at -0.12 rad when the margins close to +-0.05 (as the band it was in
-        // splits at speed): the next tick steers at their edge, not one tick's slew nearer
-        let mut c = controller(ControlParams::default());
-        let q = c.model.legs.knee_angle(0.3);
-        let w = c.model.body.total_mass * 9.81;
-        let cmd = LowerCommand {
-            curvature: 0.11,
-            stance_height: 0.3,
-            ..Default::default()
-        };
-        c.step(&standing(0.0, q, [0.5 * w, 0.5 * w], 2.0), &cmd);
-        c.theta_ref = -0.12;
-        c.margin = [-0.05, 0.05];
-        let (_, state, _) = c.step(&standing(1e-3, q, [0.5 * w, 0.5 * w], 2.0), &cmd);
-        assert!(state.theta_commanded < -0.08, "{}", state.theta_commanded);
-        assert_eq!(state.theta_limited, -0.05);
-        // inside the margins the reference still moves at the slew rate
-        c.margin = [-0.3, 0.3];
-        let (_, state, _) = c.step(&standing(2e-3, q, [0.5 * w, 0.5 * w], 2.0), &cmd);
-        let slew = c.p.inclination_slew_rate * 1e-3;
-        assert!(
-            (state.theta_limited - (-0.05 - slew)).abs() < 1e-12,
-            "{}",
-            state.theta_limited
-        );
     }
 
     #[test]

@@ -202,6 +202,8 @@ impl Episode {
 
     /// One step: the action answers the current upper step; the run goes to the next.
     fn step(&mut self, action: [f64; 2], view: View) -> Step {
+        // (the batch refuses a non-finite action before any run steps)
+        debug_assert!(action.iter().all(|v| v.is_finite()), "{action:?}");
         let a = action.map(|v| v.clamp(-1.0, 1.0));
         let Some(sim) = self.sim.as_mut() else {
             return Step::default();
@@ -373,7 +375,7 @@ impl SlalomBatch {
             .find(|(_, act)| act.iter().any(|v| !v.is_finite()))
         {
             return Err(PyValueError::new_err(format!(
-                "actions[{k}] = [{}, {}]: must be finite (curvature and stance, each in [-1, 1])",
+                "actions[{k}] = [{}, {}]: must be finite (curvature and stance, clipped to [-1, 1])",
                 act[0], act[1]
             )));
         }

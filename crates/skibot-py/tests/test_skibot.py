@@ -243,6 +243,17 @@ def test_the_balance_environment_passes_the_checker_and_can_fall():
         outcome, steps = info["outcome"], steps + 1
     assert outcome == "fell", outcome
     assert r < -50.0
+    try:
+        env.step(np.zeros(3, dtype=np.float32))
+        raise AssertionError("stepped past the fall")
+    except gym.error.ResetNeeded:
+        pass
+    env.reset(seed=4)
+    try:
+        env.step(np.array([np.inf, 0.0, 0.0], dtype=np.float32))
+        raise AssertionError("took infinity")
+    except ValueError as e:
+        assert "action" in str(e), e
 
 
 def test_the_lower_level_stepped_from_python_holds_the_robot():

@@ -134,7 +134,9 @@ class BalanceEnv(gym.Env):
     controller, for `ticks` control ticks per step (10: 100 Hz). Observation (from the sensors
     and the command only): the three encoders (rad), gyro rate (rad/s), inclination unit (rad),
     the two leg forces over the robot's weight, GPS speed (m/s) and the commanded curvature (1/m).
-    Action in [-1, 1]^3: motor velocities over the motors' no-load speed. Reward per step:
+    Action in [-1, 1]^3: motor velocities over the motors' no-load speed (clipped; NaN or
+    infinity is a `ValueError` that names the action; stepping an ended episode raises
+    `gymnasium.error.ResetNeeded`). Reward per step:
     `1 - (true CoP / b_sr)^2` (the true stability index, eq. 16) less 5 times the error of the
     true path curvature against the command; -100 for a fall. Terminated on a fall or the run's
     end; truncated at the duration."""
@@ -169,7 +171,10 @@ class BalanceEnv(gym.Env):
     def step(self, action):
         if self._ended:
             raise gym.error.ResetNeeded("the episode has ended (or not begun): call reset()")
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * self.sim.max_motor_speed
+        a = np.asarray(action, dtype=np.float64)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action = {a.tolist()}: must be finite (motor velocities in [-1, 1])")
+        a = np.clip(a, -1.0, 1.0) * self.sim.max_motor_speed
         f = self.sim.step_lower([float(x) for x in a], self.ticks)
         tr = self.sim.truth()
         outcome = self.sim.outcome
