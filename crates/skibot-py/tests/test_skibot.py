@@ -10,6 +10,15 @@ import numpy as np
 import skibot
 
 
+def _refused(exc, call, what):
+    """The exception `call()` raises, asserting it is `exc` (`what` says what should not pass)."""
+    try:
+        call()
+    except exc as e:
+        return e
+    raise AssertionError(what)
+
+
 def test_a_run_from_python_is_the_run_of_its_seed():
     a = skibot.run(seed=11)
     b = skibot.run(preset="paper", seed=11)
@@ -166,38 +175,28 @@ def test_an_ended_slalom_needs_a_reset_and_a_non_finite_action_is_refused():
     import gymnasium as gym
 
     env = gym.make("skibot/Slalom-v0").unwrapped
-    try:
-        env.step(np.zeros(2, dtype=np.float32))
-        raise AssertionError("stepped before reset")
-    except gym.error.ResetNeeded:
-        pass
+    still = np.zeros(2, dtype=np.float32)
+    _refused(gym.error.ResetNeeded, lambda: env.step(still), "stepped before reset")
     env.reset(seed=5)
     for bad in ([np.nan, 0.0], [0.0, np.inf]):
-        try:
-            env.step(np.array(bad, dtype=np.float32))
-            raise AssertionError(f"took {bad}")
-        except ValueError as e:
-            assert "actions[0]" in str(e), e
+        a = np.array(bad, dtype=np.float32)
+        e = _refused(ValueError, lambda: env.step(a), f"took {bad}")
+        assert "actions[0]" in str(e), e
     # straight on: the robot leaves the first gate behind and the episode ends
     done, steps = False, 0
     while not done:
         _, _, term, trunc, _ = env.step(np.zeros(2, dtype=np.float32))
         done, steps = term or trunc, steps + 1
     assert term and steps < 1800, steps
-    try:
-        env.step(np.zeros(2, dtype=np.float32))
-        raise AssertionError("stepped past the end: the batch would have begun a new episode")
-    except gym.error.ResetNeeded:
-        pass
+    past = "stepped past the end: the batch would have begun a new episode"
+    _refused(gym.error.ResetNeeded, lambda: env.step(still), past)
     obs, _ = env.reset(seed=5)
     assert obs.shape == (14,)
     venv = gym.make_vec("skibot/Slalom-v0", num_envs=2, vectorization_mode="vector_entry_point")
     venv.reset(seed=1)
-    try:
-        venv.step(np.array([[0.0, 0.0], [np.nan, 0.0]]))
-        raise AssertionError("the vectorised env took NaN")
-    except ValueError as e:
-        assert "actions[1]" in str(e), e
+    nan = np.array([[0.0, 0.0], [np.nan, 0.0]])
+    e = _refused(ValueError, lambda: venv.step(nan), "the vectorised env took NaN")
+    assert "actions[1]" in str(e), e
     venv.close()
 
 
@@ -243,17 +242,12 @@ def test_the_balance_environment_passes_the_checker_and_can_fall():
         outcome, steps = info["outcome"], steps + 1
     assert outcome == "fell", outcome
     assert r < -50.0
-    try:
-        env.step(np.zeros(3, dtype=np.float32))
-        raise AssertionError("stepped past the fall")
-    except gym.error.ResetNeeded:
-        pass
+    still = np.zeros(3, dtype=np.float32)
+    _refused(gym.error.ResetNeeded, lambda: env.step(still), "stepped past the fall")
     env.reset(seed=4)
-    try:
-        env.step(np.array([np.inf, 0.0, 0.0], dtype=np.float32))
-        raise AssertionError("took infinity")
-    except ValueError as e:
-        assert "action" in str(e), e
+    inf = np.array([np.inf, 0.0, 0.0], dtype=np.float32)
+    e = _refused(ValueError, lambda: env.step(inf), "took infinity")
+    assert "action" in str(e), e
 
 
 def test_the_lower_level_stepped_from_python_holds_the_robot():
