@@ -798,9 +798,10 @@ impl Navigator {
     /// `planned`: the passing point of gate `ci` at `clearance`, the point after it (the next
     /// gate's at the same clearance, or, unseen, one assumed at the same spacing back on the
     /// previous side, or just beyond sight where that would be seen, before the finish line;
-    /// else none, and the line leaves the gate straight on), the heading the line passes it with, and how tight the line is: its
-    /// tightest curvature over what the robot holds there (`kmax[0]` on the way to the passing
-    /// point, `kmax[1]` after it; within the robot's turns at 1 or less). The heading is the
+    /// else none, and the line leaves the gate straight on), the heading the line passes it
+    /// with, and how tight the line is: its tightest curvature over what the robot holds there
+    /// (`kmax[0]` on the way to the passing point, `kmax[1]` after it; within the robot's turns
+    /// at 1 or less). The heading is the
     /// chord of its neighbours, or, where the arcs would then be tighter than the robot turns,
     /// the heading nearest to it that keeps them within its turns (the least tight if none does).
     fn pass_at(

@@ -39,18 +39,10 @@ def test_a_scenario_given_as_a_dict_is_the_file_it_stands_for():
         ({"robot": {"torso_mass_kg": 1e8}}, "robot.torso_mass_kg"),
         ({"robot": 5}, "robot"),
     ]:
-        try:
-            skibot.Sim(bad)
-        except ValueError as e:
-            assert field in str(e), (field, str(e))
-        else:
-            raise AssertionError(f"{bad} accepted")
-    try:
-        skibot.Sim(42)
-    except TypeError as e:
-        assert "scenario" in str(e)
-    else:
-        raise AssertionError("a number accepted as a scenario")
+        e = _refused(ValueError, lambda: skibot.Sim(bad), f"{bad} accepted")
+        assert field in str(e), (field, str(e))
+    e = _refused(TypeError, lambda: skibot.Sim(42), "a number accepted as a scenario")
+    assert "scenario" in str(e)
 
 
 def test_a_builtin_sim_runs_as_run_does():
@@ -118,24 +110,14 @@ def test_bad_input_is_a_value_error_that_names_the_field():
         ({"terrain.slope_deg": float("nan")}, "terrain.slope_deg"),
         ({"control.kp_inclination": -1.0}, "control.kp_inclination"),
     ]:
-        try:
-            skibot.Sim(overrides=overrides)
-        except ValueError as e:
-            assert field in str(e), (field, str(e))
-        else:
-            raise AssertionError(f"{overrides} accepted")
-    try:
-        skibot.Sim(preset="nonesuch")
-    except ValueError as e:
-        assert "nonesuch" in str(e)
+        e = _refused(ValueError, lambda: skibot.Sim(overrides=overrides), f"{overrides} accepted")
+        assert field in str(e), (field, str(e))
+    e = _refused(ValueError, lambda: skibot.Sim(preset="nonesuch"), "an unknown preset accepted")
+    assert "nonesuch" in str(e)
     sim = skibot.Sim()
     sim.reset(seed=1)
-    try:
-        sim.step(math.nan, 0.3)
-    except ValueError as e:
-        assert "curvature" in str(e)
-    else:
-        raise AssertionError("NaN accepted")
+    e = _refused(ValueError, lambda: sim.step(math.nan, 0.3), "NaN accepted")
+    assert "curvature" in str(e)
 
 
 def test_the_slalom_environment_passes_gymnasiums_checker():
