@@ -238,10 +238,20 @@ enum ScenarioCommand {
         #[arg(long)]
         preset: Option<String>,
     },
-    /// Validate a scenario file without running it.
+    /// Validate a scenario without running it, and print whether its course is feasible for
+    /// this robot (and why not), gate by gate.
     Check {
-        /// Scenario file (TOML).
-        scenario: PathBuf,
+        /// Scenario file (TOML); omit for the built-in default.
+        scenario: Option<PathBuf>,
+        /// A built-in scenario instead: `paper` or `carving`.
+        #[arg(long, conflicts_with = "scenario")]
+        preset: Option<String>,
+        /// Override a scenario value (repeatable), e.g. `--set terrain.slope_deg=10`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Seed (generated courses and the terrain follow it).
+        #[arg(long)]
+        seed: Option<u64>,
     },
     /// Print the static schedule: each block of a control tick, in order, with its rate, what
     /// it reads and what it writes.
@@ -1475,16 +1485,21 @@ fn main() -> ExitCode {
                     }),
                 )
             }
-            ScenarioCommand::Check { scenario } => {
+            ScenarioCommand::Check {
+                scenario,
+                preset,
+                sets,
+                seed,
+            } => {
                 // the same lifecycle as `run`: what is valid here runs there
-                Ok(load(Some(&scenario)).and_then(|(s, dir, name)| {
-                    s.prepare(&dir, &name)
-                        .map(|p| {
+                Ok(
+                    prepared(scenario.as_deref(), preset.as_deref(), &sets, seed).map(
+                        |(s, _, name, terrain)| {
                             println!("{name}: valid");
-                            print_feasibility(&p.scenario, &p.terrain);
-                        })
-                        .map_err(|e| report(&e))
-                }))
+                            print_feasibility(&s, &terrain);
+                        },
+                    ),
+                )
             }
         },
         Command::Export {

@@ -237,6 +237,22 @@ fn the_printed_default_is_complete_and_valid() {
         "{out}"
     );
     assert!(out.lines().any(|l| l.ends_with(" no")), "{out}");
+    // the built-in default and overrides, as `run` takes them: the same verdicts
+    let o = skibot(&["scenario", "check"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("course: feasible for this robot"));
+    let o = skibot(&["scenario", "check", "--set", "terrain.slope_deg=15"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let over = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(
+        over.lines().nth(1),
+        out.lines().nth(1),
+        "the override and the file disagree"
+    );
+    // an override with a typo is refused, naming the field
+    let o = skibot(&["scenario", "check", "--set", "terrain.slope_dg=15"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("slope_dg"));
 }
 
 #[test]
