@@ -72,6 +72,7 @@ def row(exe, name, sets, seeds, first, out, generated_seeds):
         "cop_mean": sum(cop) / max(len(cop), 1),
         "cop_worst": max(cop) if cop else float("nan"),
         "cop_within_half": sum(1 for c in cop if c <= 0.5) / max(len(cop), 1),
+        "cop_within_06": sum(1 for c in cop if c <= 0.6) / max(len(cop), 1),
         "time_vs_optimal_mean": (sum(ratio) / len(ratio)) if ratio else None,
         "time_vs_optimal_worst": max(ratio) if ratio else None,
         "fell": summary.get("fell", 0),
@@ -80,15 +81,21 @@ def row(exe, name, sets, seeds, first, out, generated_seeds):
 
 
 def markdown(rows, seeds, first, generated_seeds):
-    pct = lambda v: "-" if v is None else "%.0f %%" % (100 * v)
+    def pct(v):
+        # whole percents, but never rounded to all or none when it is not
+        if v is None:
+            return "-"
+        p = 100 * v
+        return ("%.1f %%" if (99.5 <= p < 100 or 0 < p < 0.5) else "%.0f %%") % p
+
     num = lambda v: "-" if v is None else "%.2f" % v
     lines = [
-        "| condition | runs | finished, all gates | called feasible | feasible finished | true CoP max, mean / worst (b_sr) | runs within 0.5 b_sr | time / optimal, mean / worst | fell |",
+        "| condition | runs | finished, all gates | called feasible | feasible finished | true CoP max, mean / worst (b_sr) | runs within 0.5 / 0.6 b_sr | time / optimal, mean / worst | fell |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            "| %s | %d | %s | %d | %s | %.2f / %.2f | %s | %s / %s | %d |"
+            "| %s | %d | %s | %d | %s | %.2f / %.2f | %s / %s | %s / %s | %d |"
             % (
                 r["row"],
                 r["runs"],
@@ -98,6 +105,7 @@ def markdown(rows, seeds, first, generated_seeds):
                 r["cop_mean"],
                 r["cop_worst"],
                 pct(r["cop_within_half"]),
+                pct(r["cop_within_06"]),
                 num(r["time_vs_optimal_mean"]),
                 num(r["time_vs_optimal_worst"]),
                 r["fell"],
