@@ -85,3 +85,21 @@ fn validate(bencher: divan::Bencher) {
     let s = Scenario::default();
     bencher.bench_local(|| s.validate(std::path::Path::new("."), "default").is_ok());
 }
+
+/// A whole default run as `skibot run --no-log` makes it, on one thread: the run built from
+/// the checked scenario (its terrain made by `validate` beforehand, the quickest line and the
+/// turn-limit table remembered from the first iteration on, as in a sweep of one course), then
+/// skied to the end with its summary, no log. The default run is 18.98 s long: its real-time
+/// factor is 18.98 s over this time.
+#[divan::bench(sample_count = 10)]
+fn whole_run(bencher: divan::Bencher) {
+    let (s, terrain) = default_scenario();
+    bencher
+        .with_inputs(|| terrain.clone())
+        .bench_local_values(|t| {
+            let mut sim = Simulation::new(&s, t);
+            sim.run::<std::io::Sink>(None, |_| {})
+                .map(|summary| summary.time_s)
+                .unwrap_or(f64::NAN)
+        });
+}
