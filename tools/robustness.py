@@ -63,6 +63,7 @@ def row(exe, name, sets, seeds, first, out, generated_seeds):
     feasible_ok = [r for r in feasible if r in ok]
     cop = [float(r["max_zmp_deviation_ratio"]) for r in runs if r["max_zmp_deviation_ratio"]]
     ratio = [float(r["time_vs_optimal"]) for r in ok if r.get("time_vs_optimal")]
+    within = lambda bound: sum(1 for c in cop if c <= bound) / max(len(cop), 1)
     return {
         "row": name,
         "runs": len(runs),
@@ -71,8 +72,8 @@ def row(exe, name, sets, seeds, first, out, generated_seeds):
         "feasible_success": (len(feasible_ok) / len(feasible)) if feasible else None,
         "cop_mean": sum(cop) / max(len(cop), 1),
         "cop_worst": max(cop) if cop else float("nan"),
-        "cop_within_half": sum(1 for c in cop if c <= 0.5) / max(len(cop), 1),
-        "cop_within_06": sum(1 for c in cop if c <= 0.6) / max(len(cop), 1),
+        "cop_within_half": within(0.5),
+        "cop_within_06": within(0.6),
         "time_vs_optimal_mean": (sum(ratio) / len(ratio)) if ratio else None,
         "time_vs_optimal_worst": max(ratio) if ratio else None,
         "fell": summary.get("fell", 0),
@@ -82,11 +83,14 @@ def row(exe, name, sets, seeds, first, out, generated_seeds):
 
 def markdown(rows, seeds, first, generated_seeds):
     def pct(v):
-        # whole percents, but never rounded to all or none when it is not
+        # whole percents, with as many decimals as it takes not to round to all or none
         if v is None:
             return "-"
         p = 100 * v
-        return ("%.1f %%" if (99.5 <= p < 100 or 0 < p < 0.5) else "%.0f %%") % p
+        digits = 0
+        while digits < 6 and 0 < p < 100 and round(p, digits) in (0, 100):
+            digits += 1
+        return "%.*f %%" % (digits, p)
 
     num = lambda v: "-" if v is None else "%.2f" % v
     lines = [
