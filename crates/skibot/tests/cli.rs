@@ -249,6 +249,21 @@ fn the_printed_default_is_complete_and_valid() {
         out.lines().nth(1),
         "the override and the file disagree"
     );
+    // a generated course follows --seed: the same seed the same reckoning, another another
+    let generated = |seed: &str| {
+        let o = skibot(&[
+            "scenario",
+            "check",
+            "--set",
+            "course.generator={}",
+            "--seed",
+            seed,
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    assert_eq!(generated("1"), generated("1"));
+    assert_ne!(generated("1"), generated("2"));
     // an override with a typo is refused, naming the field
     let o = skibot(&["scenario", "check", "--set", "terrain.slope_dg=15"]);
     assert_eq!(o.status.code(), Some(2));
