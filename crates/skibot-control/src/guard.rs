@@ -12,8 +12,9 @@ pub struct LowerParams {
     /// No fresh command for this long and the lower level holds a straight line in the
     /// fallback stance until commands return, ms (200: six upper-level periods).
     pub watchdog_ms: f64,
-    /// Stance height held by the watchdog, m (0.30, the paper's stance: moving the legs to
-    /// another stance when the commands stop would itself shake the robot).
+    /// Stance height held by the watchdog, m ([`skibot_model::DEFAULT_STANCE_M`], 0.20, the
+    /// stance the robot skis at: moving the legs to another stance when the commands stop would
+    /// itself shake the robot).
     pub fallback_stance_m: f64,
     /// How fast the watchdog straightens the path, 1/m per s (0.1: a turn of 10 m radius
     /// straightened in a second; a straight line at once lifted a ski, and 0.05 to 0.5 did
@@ -41,7 +42,7 @@ impl Default for LowerParams {
     fn default() -> Self {
         Self {
             watchdog_ms: 200.0,
-            fallback_stance_m: 0.30,
+            fallback_stance_m: skibot_model::DEFAULT_STANCE_M,
             fallback_curvature_rate: 0.1,
             max_gyro_rate: 20.0,
             max_force_n: 3000.0,
@@ -279,19 +280,23 @@ mod tests {
 
     #[test]
     fn the_watchdog_holds_a_straight_line_until_commands_return() {
-        let mut w = Watchdog::new(&LowerParams::default());
+        let p = LowerParams::default();
+        let mut w = Watchdog::new(&p);
+        // commanded another stance than the fallback, so that holding the fallback shows
         let c = |seq| LowerCommand {
             t: 0.0,
             seq,
             curvature: 0.1,
-            stance_height: 0.3,
+            stance_height: p.fallback_stance_m + 0.05,
         };
         assert!(!w.filter(0.0, Some(&c(1))).1);
         // the same command for 0.15 s: still fresh enough
         assert!(!w.filter(0.15, Some(&c(1))).1);
         let (held, on) = w.filter(0.25, Some(&c(1)));
         // straightening from 0.1 1/m at 0.1 1/m per s: 0.1 s later, 0.09 1/m
-        assert!(on && (held.curvature - 0.09).abs() < 1e-9 && held.stance_height == 0.30);
+        assert!(
+            on && (held.curvature - 0.09).abs() < 1e-9 && held.stance_height == p.fallback_stance_m
+        );
         let (held, _) = w.filter(1.5, Some(&c(1)));
         assert_eq!(held.curvature, 0.0);
         assert!(!w.filter(0.26, Some(&c(2))).1);

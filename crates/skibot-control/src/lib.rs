@@ -130,6 +130,10 @@ pub struct ControlParams {
     pub zmp_observer_hz: f64,
     /// Proportional gain of the stance-height loop, 1/s (5).
     pub kp_stance: f64,
+    /// Largest acceleration of the stance height, m/s^2 (3). The skis' load changes by the
+    /// robot's mass times it: a stance commanded lower in one step would otherwise drop the
+    /// pelvis at the loop's full rate and leave the skis unloaded for a moment.
+    pub stance_accel_limit: f64,
     /// Proportional gain of the torso PD law, 1/s^2 (100).
     pub kp_torso: f64,
     /// Derivative gain of the torso PD law, 1/s (20).
@@ -215,6 +219,7 @@ impl Default for ControlParams {
             servo_lead_s: 0.008,
             zmp_observer_hz: 8.0,
             kp_stance: 5.0,
+            stance_accel_limit: 3.0,
             kp_torso: 100.0,
             kd_torso: 20.0,
             torso_zmp_fraction: 0.4,
@@ -306,6 +311,7 @@ impl ControlParams {
         c.within(&f("servo_lead_s"), self.servo_lead_s, 0.0, 0.1);
         c.non_negative(&f("zmp_observer_hz"), self.zmp_observer_hz, FILTER_HZ_MAX);
         c.non_negative(&f("kp_stance"), self.kp_stance, 1e3);
+        c.positive(&f("stance_accel_limit"), self.stance_accel_limit, 1e3);
         c.non_negative(&f("kp_torso"), self.kp_torso, 1e5);
         c.non_negative(&f("kd_torso"), self.kd_torso, 1e4);
         c.positive(&f("torso_accel_limit"), self.torso_accel_limit, 1e4);
@@ -413,6 +419,7 @@ pub struct LowLevelController {
     snow_tilt_rate_hp: f64,
     speed: f64,
     theta_rate_cmd: f64,
+    lc_rate_cmd: f64,
     q3_rate_cmd: f64,
     q3_accel: f64,
     theta_accel: f64,
@@ -489,6 +496,7 @@ impl LowLevelController {
             snow_tilt_rate_hp: 0.0,
             speed: 0.0,
             theta_rate_cmd: 0.0,
+            lc_rate_cmd: 0.0,
             q3_rate_cmd: 0.0,
             q3_accel: 0.0,
             theta_accel: 0.0,
@@ -1014,7 +1022,13 @@ impl LowLevelController {
             self.q3_rate_cmd = 0.0;
         }
         // stance height
-        let lc_rate = p.kp_stance * (lc_des - lc);
+        let da = p.stance_accel_limit * dt;
+        let lc_rate = bound(
+            p.kp_stance * (lc_des - lc),
+            self.lc_rate_cmd - da,
+            self.lc_rate_cmd + da,
+        );
+        self.lc_rate_cmd = lc_rate;
         // 5. compliance, eqs. (18)-(20)
         let est = zmp::estimated_ski_forces(f_total, dev_model, b_sr);
         let mut comp = [0.0; 2];

@@ -16,7 +16,9 @@ pub mod zmp;
 
 pub use dynamics::{dof, MultibodyModel, QVec, Vec2, NQ};
 pub use legs::LegGeometry;
-pub use params::{bound, Checker, FieldError, Mismatch, MotorParams, RobotParams, SkiParams};
+pub use params::{
+    bound, Checker, FieldError, Mismatch, MotorParams, RobotParams, SkiParams, DEFAULT_STANCE_M,
+};
 pub use ski::SkiModel;
 
 /// Everything constant about the robot, derived once from its parameters (MuJoCo's `mjModel`).

@@ -4,6 +4,17 @@
 use serde::{Deserialize, Serialize};
 pub use skibot_check::{bound, Checker, FieldError, SMALLEST};
 
+/// The stance height `l_c` the robot skis at unless told otherwise, m (0.20): the default of the
+/// starting pose, the radius programme, navigation and the lower level's fallback.
+///
+/// The paper keeps `l_c` constant and lowers or raises the pose as the situation asks (section
+/// 2). The knee limits (10 and 75 degrees) put the middle of the legs' extension range at
+/// 0.249 m; 0.20 m reaches the same inclination on the legs as 0.30 m (32.8 against 32.1
+/// degrees) with the centre of mass 0.10 m lower, which scales down the ZMP's excursion for
+/// a given lateral acceleration and the roll a tilt of the snow gives the robot
+/// (docs/robustness.md).
+pub const DEFAULT_STANCE_M: f64 = 0.20;
+
 /// The robot's mechanical parameters (paper section 2; docs/model.md, The robot).
 ///
 /// Body layout in the lateral plane: a pelvis bar carrying the torso joint at its centre and the
@@ -36,7 +47,8 @@ pub struct RobotParams {
     pub torso_length_m: f64,
     /// Torso roll inertia about its centre of mass, kg m^2 (0.23: 0.55 m x 0.2 m box of 8 kg).
     pub torso_inertia_kgm2: f64,
-    /// Leg extension at which the leg links' masses are split between pelvis and ski, m (0.30).
+    /// Leg extension at which the leg links' masses are split between pelvis and ski, m
+    /// ([`DEFAULT_STANCE_M`], 0.20).
     /// The upper (thigh) half rides with the pelvis at a quarter of it, the lower (shank) half with
     /// the ski a quarter above the foot: the exact centre of mass of a parallelogram leg at this
     /// extension.
@@ -71,7 +83,7 @@ impl Default for RobotParams {
             torso_com_m: 0.25,
             torso_length_m: 0.55,
             torso_inertia_kgm2: 0.23,
-            leg_nominal_extension_m: 0.30,
+            leg_nominal_extension_m: DEFAULT_STANCE_M,
             knee_min_deg: 10.0,
             knee_max_deg: 75.0,
             torso_limit_deg: 60.0,

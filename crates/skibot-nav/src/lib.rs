@@ -61,7 +61,7 @@ pub struct NavParams {
     pub lost_distance_m: f64,
     /// Fence width the robot knows, m (0.6).
     pub fence_width_m: f64,
-    /// Desired stance height `l_c`, m (0.30).
+    /// Desired stance height `l_c`, m ([`skibot_model::DEFAULT_STANCE_M`], 0.20).
     pub stance_height_m: f64,
     /// After a gate, the turn also ends once the heading has crossed the fall line by this
     /// fraction of the default turn angle (0.2), so the edge change the lower level needs to
@@ -133,7 +133,7 @@ impl Default for NavParams {
             min_sightings: 3,
             lost_distance_m: 25.0,
             fence_width_m: 0.6,
-            stance_height_m: 0.30,
+            stance_height_m: skibot_model::DEFAULT_STANCE_M,
             turn_exit_fraction: 0.2,
             circle_gain_distance: 0.05,
             circle_gain_heading: 0.3,

@@ -146,7 +146,7 @@ impl ContactParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct InitialPose {
-    /// Stance height `l_c`, m (0.30).
+    /// Stance height `l_c`, m ([`skibot_model::DEFAULT_STANCE_M`], 0.20).
     pub stance_height_m: f64,
     /// Inclination to the snow `theta`, deg (0).
     pub inclination_deg: f64,
@@ -170,7 +170,7 @@ pub struct InitialPose {
 impl Default for InitialPose {
     fn default() -> Self {
         Self {
-            stance_height_m: 0.30,
+            stance_height_m: skibot_model::DEFAULT_STANCE_M,
             inclination_deg: 0.0,
             torso_deg: 0.0,
             levelled: false,

@@ -65,7 +65,10 @@ fn energy_is_conserved_on_elastic_contacts() {
     // held by their end-stop springs closed around the pose (conservative, no damping)
     let mut m = model(Integrator::Rk4, 16);
     m.robot.params.joint_damping = [0.0, 0.0];
-    let knee = (0.3f64 / 0.4).acos().to_degrees();
+    let pose = InitialPose::default();
+    let knee = (pose.stance_height_m / (2.0 * m.robot.params.leg_segment_m))
+        .acos()
+        .to_degrees();
     m.robot.params.knee_min_deg = knee;
     m.robot.params.knee_max_deg = knee;
     m.robot.params.torso_limit_deg = 0.0;
@@ -79,7 +82,7 @@ fn energy_is_conserved_on_elastic_contacts() {
     // each ski on its own elastic hold: the common hold shares its force by load, which no
     // potential does
     m.contact.edge_grip = EdgeGrip::PerSki;
-    let mut p = Plant::new(m, [50.0, 0.0], TRAVERSE, 0.0, &InitialPose::default());
+    let mut p = Plant::new(m, [50.0, 0.0], TRAVERSE, 0.0, &pose);
     p.state.c.qd = [0.005, 0.0, 0.02, 0.0, 0.0, 0.01];
     let off = MotorCommand::default();
     p.step(1e-3, &off).unwrap();

@@ -18,7 +18,7 @@ pub const OBS: usize = 14;
 /// The action's curvature at +-1, 1/m.
 pub const MAX_CURVATURE: f64 = 0.15;
 /// The stance height at action 0, and its change at +-1, m.
-pub const STANCE: (f64, f64) = (0.30, 0.04);
+pub const STANCE: (f64, f64) = (skibot_model::DEFAULT_STANCE_M, 0.04);
 /// Observations are clipped to +-this.
 pub const OBS_BOUND: f32 = 1e3;
 

@@ -52,7 +52,7 @@ pub struct Segment {
 pub struct Programme {
     /// Segment lengths count time, distance or heading (`heading`).
     pub by: By,
-    /// Desired stance height `l_c`, m (0.30).
+    /// Desired stance height `l_c`, m ([`skibot_model::DEFAULT_STANCE_M`], 0.20).
     pub stance_height_m: f64,
     /// After the last segment, start again from this segment (1: after a straight lead-in the
     /// turns alternate for the whole run); past the end of the list when no repeat is wanted.
@@ -71,7 +71,7 @@ impl Default for Programme {
         };
         Self {
             by: By::Heading,
-            stance_height_m: 0.30,
+            stance_height_m: skibot_model::DEFAULT_STANCE_M,
             repeat_from: 1,
             segments: vec![
                 seg(1.0, Turn::Straight),

@@ -365,10 +365,11 @@ fn where_the_margins_limit_the_turn_the_robot_is_not_taken_to_hold_them_to_the_l
     // one and the torso's stabilisation taken all at once at the margins' edge, as when the
     // allowance was measured; with a gate assumed beyond sight or the stabilisation grown
     // over `control.stabilizing_blend`, the defaults, it now finishes). With the margins'
-    // allowance the test calls it infeasible and says so.
+    // allowance the test calls it infeasible and says so. At the 0.30 m stance it was measured
+    // at: at the default 0.20 m the robot finishes it either way.
     let toml = |allowance: f64| {
         format!(
-            "seed = 5169\n[terrain]\nslope_deg = 6.93\nbumps_rms_m = 0.0129\n[snow]\nfriction = 0.061\n[course]\nstart_speed_mps = 1.11\n[course.generator]\n[contact]\nlateral_friction = 0.62\n[mismatch]\nmass_scale = 1.035\n[feasibility]\nmargins_allowance = {allowance}\n[navigation]\ngate_beyond_sight = false\n[control]\nstabilizing_blend = 0.0\n"
+            "seed = 5169\n[initial]\nstance_height_m = 0.3\n[programme]\nstance_height_m = 0.3\n[terrain]\nslope_deg = 6.93\nbumps_rms_m = 0.0129\n[snow]\nfriction = 0.061\n[course]\nstart_speed_mps = 1.11\n[course.generator]\n[contact]\nlateral_friction = 0.62\n[mismatch]\nmass_scale = 1.035\n[feasibility]\nmargins_allowance = {allowance}\n[navigation]\ngate_beyond_sight = false\nstance_height_m = 0.3\n[control]\nstabilizing_blend = 0.0\n"
         )
     };
     let (bare, _) = run(&Scenario::from_toml(&toml(1.0), "margins").unwrap());

@@ -5,7 +5,7 @@
     sim = skibot.Sim(overrides={"terrain.slope_deg": 8.0})  # the upper level stepped from here
     obs = sim.reset(seed=1)
     while obs is not None:
-        obs = sim.step(curvature=0.0, stance_height=0.30)
+        obs = sim.step(curvature=0.0, stance_height=0.20)
     print(sim.outcome, sim.summary()["time_s"])
 
 `obs` is what the paper's upper level gets at each of its steps (30 Hz): the lower level's

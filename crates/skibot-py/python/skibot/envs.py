@@ -18,7 +18,7 @@ report and perception, never the plant's truth):
 | 12 | the side the tracked gate is passed on: +1 at larger `y` than its fence (red, or blue with `course.flip_sides`), -1 at smaller, 0 when it is lost |
 | 13 | the heading from the fall line the upper level dead-reckons (the reported path curvature times the GPS speed, from the start's heading), rad |
 
-Action in [-1, 1]^2: curvature `a0 * max_curvature` (0.15 1/m), stance height `0.30 + 0.04 a1` m
+Action in [-1, 1]^2: curvature `a0 * max_curvature` (0.15 1/m), stance height `0.20 + 0.04 a1` m
 (clipped to [-1, 1]; NaN or infinity is a `ValueError` that names the action).
 Reward: metres closed toward the next gate's passing point (`navigation.line_clearance_m`
 beyond its fence's end on its side; after the last gate, metres toward the finish line), +10 for
