@@ -673,23 +673,13 @@ impl LowLevelController {
             *r = self.static_ratio(-reach + k as f64 * step, lc);
         }
         let ok = |k: usize| ratio[k].abs() <= limit;
-        // the feasible interval nearest to the inclination asked for
-        let here = (((target + reach) / step).round().max(0.0) as usize).min(N);
-        let best = (0..=N).filter(|&k| ok(k)).min_by_key(|&k| k.abs_diff(here));
-        let Some(k0) = best else {
+        if !(0..=N).any(ok) {
             // nowhere feasible: the least bad inclination
             let k = (0..=N)
                 .min_by(|&a, &b| ratio[a].abs().total_cmp(&ratio[b].abs()))
                 .unwrap_or(N / 2);
             let th = -reach + k as f64 * step;
             return [th, th];
-        };
-        let (mut lo, mut hi) = (k0, k0);
-        while lo > 0 && ok(lo - 1) {
-            lo -= 1;
-        }
-        while hi < N && ok(hi + 1) {
-            hi += 1;
         }
         let refine = |inside: f64, outside: f64| {
             let (mut a, mut b) = (inside, outside);
@@ -704,17 +694,49 @@ impl LowLevelController {
             a
         };
         let th = |k: usize| -reach + k as f64 * step;
-        let min = if lo == 0 {
-            -reach
-        } else {
-            refine(th(lo), th(lo - 1))
+        // the feasible band through grid point `k0`, its edges refined between the grid points
+        let band = |k0: usize| {
+            let (mut lo, mut hi) = (k0, k0);
+            while lo > 0 && ok(lo - 1) {
+                lo -= 1;
+            }
+            while hi < N && ok(hi + 1) {
+                hi += 1;
+            }
+            let min = if lo == 0 {
+                -reach
+            } else {
+                refine(th(lo), th(lo - 1))
+            };
+            let max = if hi == N {
+                reach
+            } else {
+                refine(th(hi), th(hi + 1))
+            };
+            [min, max]
         };
-        let max = if hi == N {
-            reach
-        } else {
-            refine(th(hi), th(hi + 1))
-        };
-        [min, max]
+        // the feasible band nearest to the inclination asked for, by the distance from it to
+        // the bands' refined edges (the grid's spacing alone would call a band whose edge is
+        // a hair away as near as one a grid step away)
+        let here = (((target + reach) / step).round().max(0.0) as usize).min(N);
+        if ok(here) {
+            return band(here);
+        }
+        let below = (0..here).rev().find(|&k| ok(k)).map(band);
+        let above = (here + 1..=N).find(|&k| ok(k)).map(band);
+        let off = |b: &[f64; 2]| (b[0] - target).max(target - b[1]).max(0.0);
+        match (below, above) {
+            (Some(b), Some(a)) => {
+                if off(&a) < off(&b) {
+                    a
+                } else {
+                    b
+                }
+            }
+            (Some(b), None) => b,
+            (None, Some(a)) => a,
+            (None, None) => [target, target],
+        }
     }
 
     /// The base wrench of the current stance as an affine function of the accelerations.
@@ -1300,6 +1322,39 @@ mod tests {
         );
         // at speed the carving band does not reach upright: the turn must be entered
         assert!(fast[1][0] > 0.05, "{fast:?}");
+    }
+
+    #[test]
+    fn the_margins_are_the_band_whose_edge_is_nearest_to_the_target() {
+        // at speed the feasible inclinations split into a band around upright and a carving
+        // band; for every target in the gap between them the margins are the band whose edge
+        // is nearer, whatever grid point the target falls beside (the grid's spacing, about
+        // 0.05 rad, is wider than much of such a gap)
+        let mut c = controller(ControlParams {
+            torso_locked: true,
+            margins_count_on_torso: false,
+            margin_zmp_fraction: 0.35,
+            ..Default::default()
+        });
+        let reach = c.model.max_inclination(0.3);
+        c.speed = 5.0;
+        let upright = c.inclination_margins(0.3, 0.0);
+        let carving = c.inclination_margins(0.3, reach);
+        let gap = carving[0] - upright[1];
+        assert!(gap > 0.01, "{upright:?} {carving:?}");
+        for i in 1..50 {
+            let target = upright[1] + gap * i as f64 / 50.0;
+            let m = c.inclination_margins(0.3, target);
+            let nearer = if target - upright[1] < carving[0] - target {
+                upright
+            } else {
+                carving
+            };
+            assert_eq!(
+                m, nearer,
+                "target {target}: {m:?}, bands {upright:?} {carving:?}"
+            );
+        }
     }
 
     #[test]
