@@ -77,13 +77,13 @@ pub struct ControlParams {
     /// correction of the model ZMP (the measured ZMP in the loop), Hz (0.5; 0 leaves the margins
     /// on the model alone).
     pub margin_bias_hz: f64,
-    /// The margins leave room for this multiple of the measured ZMP's recent swing (0: the
-    /// paper's fixed margins, the default; 1 would keep the static ZMP plus the largest swing of
-    /// the last `margin_swing_decay_s` within `margin_zmp_fraction`, but the force sensors'
-    /// filters see about half of the quick swing, so 2 is the setting to try). The swing is what
-    /// the force sensors measure above `margin_swing_hz`: bumps felt at speed, which grow with
-    /// it. At 2 it holds the true CoP of the 10 degree slope near 0.6 `b_sr` instead of lifting
-    /// a ski, and costs tight courses gates: off by default (docs/robustness.md).
+    /// The margins leave room for this multiple of the measured ZMP's recent swing (2; 0: the
+    /// paper's fixed margins; 1 would keep the static ZMP plus the largest swing of the last
+    /// `margin_swing_decay_s` within `margin_zmp_fraction`, but the force sensors' filters see
+    /// about half of the quick swing). The swing is what the force sensors measure above
+    /// `margin_swing_hz`: bumps felt at speed, which grow with it. It holds the true CoP of the
+    /// 10 degree slope within 0.6 `b_sr` instead of lifting a ski, at the price of gates on
+    /// courses the feasibility test calls infeasible (docs/robustness.md).
     pub margin_swing_reserve: f64,
     /// The part of the swing the margins need no room for, as a fraction of `b_sr` (0).
     pub margin_swing_allowance: f64,
@@ -201,7 +201,7 @@ impl Default for ControlParams {
             stability_threshold: 0.75,
             margin_zmp_fraction: 0.5,
             margin_bias_hz: 0.5,
-            margin_swing_reserve: 0.0,
+            margin_swing_reserve: 2.0,
             margin_swing_allowance: 0.0,
             margin_swing_hz: 2.0,
             margin_swing_decay_s: 1.0,
