@@ -725,18 +725,12 @@ impl LowLevelController {
         let below = (0..here).rev().find(|&k| ok(k)).map(band);
         let above = (here + 1..=N).find(|&k| ok(k)).map(band);
         let off = |b: &[f64; 2]| (b[0] - target).max(target - b[1]).max(0.0);
-        match (below, above) {
-            (Some(b), Some(a)) => {
-                if off(&a) < off(&b) {
-                    a
-                } else {
-                    b
-                }
-            }
-            (Some(b), None) => b,
-            (None, Some(a)) => a,
-            (None, None) => [target, target],
-        }
+        // (one of the two exists: some grid point is feasible and `here` is not)
+        below
+            .into_iter()
+            .chain(above)
+            .min_by(|a, b| off(a).total_cmp(&off(b)))
+            .unwrap_or([target, target])
     }
 
     /// The base wrench of the current stance as an affine function of the accelerations.
@@ -1160,6 +1154,17 @@ mod tests {
     use super::*;
     use skibot_model::{MotorParams, RobotParams, SkiParams};
 
+    /// A controller with the torso locked and margins of 0.35 b_sr (a free torso, or the
+    /// paper's 0.5, makes the legs' whole reach feasible at these speeds).
+    fn locked_torso_controller() -> LowLevelController {
+        controller(ControlParams {
+            torso_locked: true,
+            margins_count_on_torso: false,
+            margin_zmp_fraction: 0.35,
+            ..Default::default()
+        })
+    }
+
     fn controller(p: ControlParams) -> LowLevelController {
         let m = RobotModel::new(
             &RobotParams::default(),
@@ -1297,14 +1302,7 @@ mod tests {
 
     #[test]
     fn faster_skiing_allows_deeper_edging() {
-        // (with the torso locked and margins of 0.35 b_sr: a free torso, or the paper's 0.5,
-        // makes the legs' whole reach feasible)
-        let mut c = controller(ControlParams {
-            torso_locked: true,
-            margins_count_on_torso: false,
-            margin_zmp_fraction: 0.35,
-            ..Default::default()
-        });
+        let mut c = locked_torso_controller();
         let reach = c.model.max_inclination(0.3);
         c.speed = 1.0;
         let slow = [
@@ -1330,12 +1328,7 @@ mod tests {
         // band; for every target in the gap between them the margins are the band whose edge
         // is nearer, whatever grid point the target falls beside (the grid's spacing, about
         // 0.05 rad, is wider than much of such a gap)
-        let mut c = controller(ControlParams {
-            torso_locked: true,
-            margins_count_on_torso: false,
-            margin_zmp_fraction: 0.35,
-            ..Default::default()
-        });
+        let mut c = locked_torso_controller();
         let reach = c.model.max_inclination(0.3);
         c.speed = 5.0;
         let upright = c.inclination_margins(0.3, 0.0);

@@ -169,7 +169,7 @@ fn halving_the_physics_step_changes_the_run_little() {
     // part, which the contacts' sub-steps resolve differently), so that only the integration
     // differs; at a 0.30 m stance: at the default 0.20 m the runs fall into two groups that
     // do not order by step size (4, 8 and 64 sub-steps within 0.4 mm of path of each other,
-    // 2, 16 and 32 within 0.8 mm, the groups 5 mm apart), parting where the margins that limit
+    // 2 and 32 within 0.8 mm of 16, the groups 5 mm apart), parting where the margins that limit
     // this turn differ by a few 1e-4 rad (from 3 s on) and the inclination follows them
     let base = "[initial]\nstance_height_m = 0.3\n[control]\nmargin_swing_reserve = 0.0\n[programme]\nstance_height_m = 0.3\nby = \"time\"\nsegments = [{ length = 1.0, turn = \"straight\" }, { length = 2.0, turn = \"left\" }, { length = 2.0, turn = \"right\" }]\n[sim]\nduration_s = 8.0\nlog_every = 10\n[sensors]\ngyro_noise_rad_s = 0.0\ngyro_bias_rad_s = 0.0\ngyro_bias_walk = 0.0\ninclination_noise_rad = 0.0\ninclination_drift = 0.0\nforce_noise_n = 0.0\nforce_spike_rate_hz = 0.0\ngps_noise_mps = 0.0\n";
     let with = |n: usize| scenario(&base.replace("[sim]\n", &format!("[sim]\nsubsteps = {n}\n")));
