@@ -112,7 +112,7 @@ fn an_uncontrolled_robot_in_a_turn_falls() {
     // and kinematic radius tracking without the stability rules takes the true centre of
     // pressure beyond half the support for much of the run, where the rules keep it inside
     // (at the default 0.20 m stance it no longer rides on one ski here: 0.80 b_sr at most and
-    // 0.57 of the run beyond half, against 0.51 and 0.001 with the rules; at 0.30 m it did)
+    // 0.57 of the run beyond half, against 0.53 and 0.002 with the rules; at 0.30 m it did)
     let free = run(&scenario("[control]\nstability = false\n"));
     let kept = run(&scenario(""));
     println!(
