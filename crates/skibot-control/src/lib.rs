@@ -662,15 +662,17 @@ impl LowLevelController {
     /// Inclination margins: the interval of `theta` whose static ZMP (in a steady turn at that
     /// inclination) stays within the margin fraction of `b_sr`, within the legs' reach. At speed
     /// the feasible inclinations can split into a band around upright and bands of carving
-    /// leans; the margins are the band nearest to the inclination asked for, `target`.
+    /// leans; the margins are the band whose edges are nearest to the inclination asked for,
+    /// `target`.
     pub fn inclination_margins(&self, lc: f64, target: f64) -> [f64; 2] {
         let reach = self.model.max_inclination(lc);
         let limit = self.margin_limit;
         const N: usize = 24;
         let step = 2.0 * reach / N as f64;
         let mut ratio = [0.0; N + 1];
+        let th = |k: usize| -reach + k as f64 * step;
         for (k, r) in ratio.iter_mut().enumerate() {
-            *r = self.static_ratio(-reach + k as f64 * step, lc);
+            *r = self.static_ratio(th(k), lc);
         }
         let ok = |k: usize| ratio[k].abs() <= limit;
         if !(0..=N).any(ok) {
@@ -678,8 +680,7 @@ impl LowLevelController {
             let k = (0..=N)
                 .min_by(|&a, &b| ratio[a].abs().total_cmp(&ratio[b].abs()))
                 .unwrap_or(N / 2);
-            let th = -reach + k as f64 * step;
-            return [th, th];
+            return [th(k), th(k)];
         }
         let refine = |inside: f64, outside: f64| {
             let (mut a, mut b) = (inside, outside);
@@ -693,7 +694,6 @@ impl LowLevelController {
             }
             a
         };
-        let th = |k: usize| -reach + k as f64 * step;
         // the feasible band through grid point `k0`, its edges refined between the grid points
         let band = |k0: usize| {
             let (mut lo, mut hi) = (k0, k0);
